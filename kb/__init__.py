@@ -1,0 +1,1 @@
+"""Knowledge base of seated postures over stature and mass."""

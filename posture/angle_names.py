@@ -1,0 +1,34 @@
+"""The 20 joint angles of the seated posture (DESIGN.md; data/reference/joint_angles_20.csv).
+
+Included angles in degrees in tables (180 = straight limb); radians in arrays.
+The table writer (``posture.angles``) and every reader (comfort, kb, viewer) use these names.
+"""
+from __future__ import annotations
+
+SIDES = ("l", "r")
+
+#: angle names, in DESIGN.md order
+ANGLE_NAMES: tuple[str, ...] = (
+    "neck_flexion",
+    "trunk_inclination",
+    "shoulder_flexion_l", "shoulder_flexion_r",
+    "shoulder_abduction_l", "shoulder_abduction_r",
+    "elbow_l", "elbow_r",
+    "wrist_flexion_l", "wrist_flexion_r",
+    "wrist_deviation_l", "wrist_deviation_r",
+    "trunk_thigh_l", "trunk_thigh_r",
+    "hip_abduction_l", "hip_abduction_r",
+    "knee_l", "knee_r",
+    "ankle_l", "ankle_r",
+)
+
+#: column names of angles.csv, in the same order
+ANGLE_COLUMNS: tuple[str, ...] = tuple(f"{a}_deg" for a in ANGLE_NAMES)
+
+
+def base_angle(name: str) -> str:
+    """``knee_l`` -> ``knee``; ``neck_flexion`` -> ``neck_flexion``."""
+    for s in SIDES:
+        if name.endswith(f"_{s}"):
+            return name[: -len(s) - 1]
+    return name

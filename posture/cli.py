@@ -1,0 +1,103 @@
+"""The ``posture`` command: the one composition point of the project.
+
+Each subcommand lives in its own module with two functions, ``add_arguments(parser)`` and
+``run(args) -> int``. Only the module of the subcommand being run is imported, so
+``posture inspect`` does not pay for the viewer, and the upper packages (kb, viewer) are
+reached lazily, as DESIGN.md asks.
+
+Errors: a PostureError prints one line and exits 2; anything else prints one line that
+asks for ``--debug`` and exits 3; ``--debug`` shows the traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import sys
+import traceback
+
+#: subcommand -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "inspect": ("posture.commands.inspect", "summarise capture files (format, rate, markers, missing data)"),
+    "process": ("posture.commands.process", "fit one capture: angles, torques, contacts, comfort, summary"),
+    "batch": ("posture.commands.batch", "process a manifest of trials, resumable, in parallel"),
+    "vibration": ("posture.commands.vibration", "ISO 2631-1 evaluation and the 5-DOF seated vibration model"),
+    "predict": ("posture.commands.predict", "predict a driving posture in a vehicle package"),
+    "synth": ("posture.commands.synth", "generate a synthetic driver cohort (TRC/C3D + ground truth)"),
+    "gap": ("posture.commands.gap", "diagnose the sim-to-real gap (vibration or kinematics)"),
+    "export": ("posture.commands.export", "export a skeleton (URDF, OpenSim .osim, GLB)"),
+    "kb": ("kb.commands", "build, query and validate the posture knowledge base"),
+    "view": ("viewer.commands", "open the web viewer on results or a knowledge base"),
+    "demo": ("posture.commands.demo", "run the demo on the bundled data"),
+}
+
+
+def _available() -> dict[str, tuple[str, str]]:
+    """The subcommands whose module exists in this checkout."""
+    out = {}
+    for name, (mod, help_) in COMMANDS.items():
+        try:
+            spec = importlib.util.find_spec(mod)
+        except ModuleNotFoundError:
+            spec = None
+        if spec is not None:
+            out[name] = (mod, help_)
+    return out
+
+
+def build_parser(command: str | None) -> argparse.ArgumentParser:
+    """The top parser; only ``command``'s module is imported to add its arguments."""
+    parser = argparse.ArgumentParser(
+        prog="posture",
+        description="Seated-posture biomechanics: capture files to joint angles, torques, comfort, "
+        "a posture knowledge base, whole-body vibration and a web viewer.",
+    )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (mod, help_) in _available().items():
+        p = sub.add_parser(name, help=help_, description=help_)
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
+        if name == command:
+            module = importlib.import_module(mod)
+            module.add_arguments(p)
+            p.set_defaults(_run=module.run)
+    return parser
+
+
+def _command_of(argv: list[str]) -> str | None:
+    for tok in argv:
+        if not tok.startswith("-"):
+            return tok
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    try:
+        parser = build_parser(_command_of(argv))
+        args = parser.parse_args(argv)
+        if not getattr(args, "_run", None):
+            parser.print_help()
+            return 0 if not argv or argv == ["--debug"] else 2
+        return int(args._run(args) or 0)
+    except KeyboardInterrupt:
+        print("posture: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+    except Exception as exc:  # one line for users, the traceback with --debug
+        from skeletons.errors import PostureError
+
+        if debug:
+            traceback.print_exc()
+        if isinstance(exc, PostureError):
+            print(f"posture: {exc}", file=sys.stderr)
+            return 2
+        print(f"posture: internal error: {type(exc).__name__}: {exc}. Rerun with --debug and report it.",
+              file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

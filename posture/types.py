@@ -1,0 +1,179 @@
+"""Capture and Motion: the plain data passed between pipeline stages."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping
+
+import numpy as np
+
+from skeletons.errors import CaptureError
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)  # eq=False: ndarray has no single-bool ==
+class Capture:
+    """Marker trajectories of one trial, SI units, lab frame (x forward, y left, z up).
+
+    Attributes
+    ----------
+    labels : tuple of str, length M
+        Marker names as used by the project (canonical when the marker set was recognised,
+        otherwise the file's label with any ``Subject:`` prefix stripped).
+    positions_m : ndarray of shape (T, M, 3)
+        Marker positions in metres, NaN where missing.
+    rate_hz : float
+        Sampling rate.
+    source : Path or None
+        The file read, if any.
+    notes : tuple of str
+        What the reader did ("mm->m", "y-up->z-up", "filled 12 samples", ...).
+    filled : ndarray of bool, shape (T, M), or None
+        True where a sample was gap-filled (it stays flagged).
+    metadata : mapping
+        ``format``, ``vendor``, ``units_found``, ``up_axis``, ``axis_conversion``,
+        ``original_labels``, ``markerset``, ``unmatched`` and any reader-specific extras.
+    """
+
+    labels: tuple[str, ...]
+    positions_m: np.ndarray
+    rate_hz: float
+    source: Path | None = None
+    notes: tuple[str, ...] = ()
+    filled: np.ndarray | None = None
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+    first_frame: int = 0
+
+    def __post_init__(self) -> None:
+        where = str(self.source) if self.source else "capture"
+        pos = np.asarray(self.positions_m, dtype=float)
+        if pos.ndim != 3 or pos.shape[2] != 3:
+            raise CaptureError(f"{where}: positions have shape {pos.shape}; expected (frames, markers, 3).")
+        if pos.shape[1] != len(self.labels):
+            raise CaptureError(f"{where}: {len(self.labels)} labels for {pos.shape[1]} markers.")
+        if len(set(self.labels)) != len(self.labels):
+            raise CaptureError(f"{where}: duplicate marker labels; the reader must make them unique.")
+        if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
+            raise CaptureError(f"{where}: rate_hz={self.rate_hz} is not a positive number.")
+        object.__setattr__(self, "labels", tuple(self.labels))
+        object.__setattr__(self, "positions_m", _readonly(pos))
+        filled = np.zeros(pos.shape[:2], bool) if self.filled is None else np.asarray(self.filled, bool)
+        if filled.shape != pos.shape[:2]:
+            raise CaptureError(f"{where}: filled mask has shape {filled.shape}; expected {pos.shape[:2]}.")
+        object.__setattr__(self, "filled", _readonly(filled))
+        object.__setattr__(self, "rate_hz", float(self.rate_hz))
+        object.__setattr__(self, "notes", tuple(self.notes))
+        object.__setattr__(self, "metadata", MappingProxyType(dict(self.metadata)))
+        if self.source is not None:
+            object.__setattr__(self, "source", Path(self.source))
+
+    @property
+    def n_frames(self) -> int:
+        return self.positions_m.shape[0]
+
+    @property
+    def n_markers(self) -> int:
+        return self.positions_m.shape[1]
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """(T,) time of each frame from the first frame, s."""
+        return np.arange(self.n_frames) / self.rate_hz
+
+    @property
+    def missing(self) -> np.ndarray:
+        """(T, M) True where a marker has no sample."""
+        return np.isnan(self.positions_m).any(axis=2)
+
+    @property
+    def missing_fraction(self) -> float:
+        m = self.missing
+        return float(m.mean()) if m.size else 1.0
+
+    def index(self, label: str) -> int:
+        try:
+            return self.labels.index(label)
+        except ValueError:
+            where = str(self.source) if self.source else "capture"
+            raise CaptureError(
+                f"{where}: no marker {label!r}. It has {', '.join(self.labels[:12])}"
+                f"{', ...' if len(self.labels) > 12 else ''}. Check the labels with 'posture inspect'."
+            ) from None
+
+    def marker(self, label: str) -> np.ndarray:
+        """(T, 3) trajectory of one marker, m."""
+        return self.positions_m[:, self.index(label), :]
+
+    def select(self, labels: "list[str] | tuple[str, ...]") -> "Capture":
+        """A capture with only these markers, in this order."""
+        idx = [self.index(l) for l in labels]
+        return Capture(
+            labels=tuple(labels), positions_m=self.positions_m[:, idx, :], rate_hz=self.rate_hz,
+            source=self.source, notes=self.notes, filled=self.filled[:, idx],
+            metadata=dict(self.metadata), first_frame=self.first_frame,
+        )
+
+    def frames(self, start: int, stop: int) -> "Capture":
+        """A capture with frames ``start:stop``."""
+        return Capture(
+            labels=self.labels, positions_m=self.positions_m[start:stop], rate_hz=self.rate_hz,
+            source=self.source, notes=self.notes, filled=self.filled[start:stop],
+            metadata=dict(self.metadata), first_frame=self.first_frame + start,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Motion:
+    """Fitted joint coordinates of one trial.
+
+    Attributes
+    ----------
+    time_s : (T,) s
+    q : (T, nq) Pinocchio configuration (free-flyer pelvis first: xyz m, quaternion xyzw)
+    marker_labels : tuple of str, length M — markers that took part in the fit
+    residuals_m : (T, M) distance model marker - measured marker, m; NaN where missing
+    held_joints : joint names held by the neutral-posture prior (too few markers)
+    converged : (T,) bool
+    notes : what the fit did
+    """
+
+    time_s: np.ndarray
+    q: np.ndarray
+    marker_labels: tuple[str, ...]
+    residuals_m: np.ndarray
+    held_joints: tuple[str, ...] = ()
+    converged: np.ndarray | None = None
+    notes: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.time_s, float)
+        q = np.asarray(self.q, float)
+        r = np.asarray(self.residuals_m, float)
+        if q.ndim != 2 or q.shape[0] != t.shape[0]:
+            raise ValueError(f"Motion: q has shape {q.shape}; expected ({t.shape[0]}, nq).")
+        if r.shape != (t.shape[0], len(self.marker_labels)):
+            raise ValueError(f"Motion: residuals have shape {r.shape}; expected ({t.shape[0]}, {len(self.marker_labels)}).")
+        conv = np.ones(t.shape[0], bool) if self.converged is None else np.asarray(self.converged, bool)
+        object.__setattr__(self, "time_s", _readonly(t))
+        object.__setattr__(self, "q", _readonly(q))
+        object.__setattr__(self, "residuals_m", _readonly(r))
+        object.__setattr__(self, "converged", _readonly(conv))
+        object.__setattr__(self, "marker_labels", tuple(self.marker_labels))
+        object.__setattr__(self, "held_joints", tuple(self.held_joints))
+        object.__setattr__(self, "notes", tuple(self.notes))
+
+    @property
+    def n_frames(self) -> int:
+        return self.q.shape[0]
+
+    @property
+    def rms_per_frame_m(self) -> np.ndarray:
+        """(T,) marker RMS per frame over markers present, m."""
+        with np.errstate(invalid="ignore"):
+            return np.sqrt(np.nanmean(self.residuals_m**2, axis=1))

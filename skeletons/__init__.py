@@ -1,0 +1,15 @@
+"""Anthropometric tables -> Pinocchio skeleton of a seated human; marker sets; exports.
+
+The lowest layer of the project: it imports numpy, pandas, pinocchio and trimesh only.
+"""
+from .errors import (
+    CaptureError as CaptureError,
+    FitError as FitError,
+    GapError as GapError,
+    KnowledgeBaseError as KnowledgeBaseError,
+    PostureError as PostureError,
+    SkeletonError as SkeletonError,
+    VibrationError as VibrationError,
+    ViewerError as ViewerError,
+)
+from .types import Subject as Subject

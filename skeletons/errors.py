@@ -1,0 +1,38 @@
+"""The project's one exception hierarchy.
+
+It lives in the lowest layer so that every package (skeletons, posture, kb, viewer) raises
+the same types. Messages read ``<where>: <what is wrong, with values>. <what to do>.``
+"""
+from __future__ import annotations
+
+
+class PostureError(Exception):
+    """Root of every error the project raises on purpose."""
+
+
+class CaptureError(PostureError, ValueError):
+    """A capture file cannot be read, or its content is unusable."""
+
+
+class SkeletonError(PostureError, ValueError):
+    """A subject lies outside the anthropometric tables, or a skeleton is inconsistent."""
+
+
+class FitError(PostureError, RuntimeError):
+    """Inverse kinematics did not converge, or the residual is too high."""
+
+
+class VibrationError(PostureError, ValueError):
+    """A vibration model, signal or parameter set is invalid."""
+
+
+class KnowledgeBaseError(PostureError, ValueError):
+    """The knowledge base cannot be read, built or queried as asked."""
+
+
+class GapError(PostureError, ValueError):
+    """A sim-to-real gap diagnosis cannot run on the data given."""
+
+
+class ViewerError(PostureError, RuntimeError):
+    """The viewer cannot start or show what was asked."""
