@@ -1,0 +1,188 @@
+"""Export a Skeleton as an OpenSim 4 model (``.osim``): bodies, joints, coordinates, markers.
+
+The model keeps the project's frame (x forward, y left, z up; gravity along -z), so marker
+files written by the project (``posture.capture.write_trc``) fit it without conversion.
+
+Mapping
+-------
+- each segment -> a ``Body`` (mass, COM, inertia about the COM in the segment frame);
+- the free-flyer pelvis -> a ``CustomJoint`` from ground with three rotations (z, y, x body-fixed)
+  and three translations (``pelvis_tx/ty/tz``, in the ground frame);
+- each joint group of the skeleton (``hip_l`` = flexion, abduction, rotation revolutes in series,
+  with massless links between them) -> one ``CustomJoint`` whose ``rotation1..3`` carry the same
+  axes in the same order (OpenSim applies them body-fixed, as Pinocchio's series of revolutes
+  does); unused rotation slots get a constant-zero function about an orthogonal axis;
+- coordinate names are the Pinocchio joint names (``hip_l_flexion``), ranges the model's limits;
+- each marker frame -> a ``Marker`` on its segment at the same location.
+
+The writer needs no OpenSim installation; the benchmarks load the file with the ``opensim``
+package and run its InverseKinematicsTool on it.
+"""
+from __future__ import annotations
+
+from xml.sax.saxutils import escape
+
+import numpy as np
+import pinocchio as pin
+
+from .skeleton import Skeleton
+
+GRAVITY = (0.0, 0.0, -9.80665)
+
+
+def _vec(v) -> str:
+    return " ".join(f"{float(x):.9g}" for x in v)
+
+
+def _segment_of_joint(model: pin.Model) -> dict[int, str]:
+    """Joint id -> the segment (BODY frame) attached to it."""
+    return {f.parentJoint: f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint > 0}
+
+
+def _complete_axes(axes: list[np.ndarray]) -> list[tuple[np.ndarray, bool]]:
+    """Three rotation axes: the joint's own (used) and orthogonal fillers (unused)."""
+    out = [(a / np.linalg.norm(a), True) for a in axes]
+    basis = [np.array(e, float) for e in ((1, 0, 0), (0, 1, 0), (0, 0, 1))]
+    for e in basis:
+        if len(out) == 3:
+            break
+        if all(abs(float(np.dot(e, a))) < 1e-9 for a, _ in out):
+            out.append((e, False))
+    for e in basis:  # axes not aligned with the basis: Gram-Schmidt a filler
+        if len(out) == 3:
+            break
+        v = e - sum(np.dot(e, a) * a for a, _ in out)
+        if np.linalg.norm(v) > 1e-6:
+            out.append((v / np.linalg.norm(v), False))
+    return out
+
+
+def _transform_axis(name: str, axis: np.ndarray, coordinate: str | None) -> str:
+    if coordinate is None:
+        fn = '<Constant name="function"><value>0</value></Constant>'
+        coords = "<coordinates></coordinates>"
+    else:
+        fn = '<LinearFunction name="function"><coefficients> 1 0</coefficients></LinearFunction>'
+        coords = f"<coordinates>{coordinate}</coordinates>"
+    return f'<TransformAxis name="{name}">{coords}<axis>{_vec(axis)}</axis>{fn}</TransformAxis>'
+
+
+def _coordinate(name: str, lo: float, hi: float, default: float, rotational: bool) -> str:
+    return (
+        f'<Coordinate name="{name}"><default_value>{default:.9g}</default_value>'
+        f"<default_speed_value>0</default_speed_value><range>{lo:.9g} {hi:.9g}</range>"
+        f"<clamped>{'true' if rotational else 'false'}</clamped><locked>false</locked></Coordinate>"
+    )
+
+
+def _custom_joint(name: str, parent_path: str, child: str, offset: np.ndarray, coords: list[str],
+                  rotations: list[tuple[np.ndarray, str | None]], translations: list[tuple[np.ndarray, str | None]]) -> str:
+    axes = "".join(_transform_axis(f"rotation{i + 1}", a, c) for i, (a, c) in enumerate(rotations))
+    axes += "".join(_transform_axis(f"translation{i + 1}", a, c) for i, (a, c) in enumerate(translations))
+    return (
+        f'<CustomJoint name="{name}">'
+        f"<socket_parent_frame>{name}_parent</socket_parent_frame>"
+        f"<socket_child_frame>{name}_child</socket_child_frame>"
+        f"<coordinates>{''.join(coords)}</coordinates>"
+        "<frames>"
+        f'<PhysicalOffsetFrame name="{name}_parent"><socket_parent>{parent_path}</socket_parent>'
+        f"<translation>{_vec(offset)}</translation><orientation>0 0 0</orientation></PhysicalOffsetFrame>"
+        f'<PhysicalOffsetFrame name="{name}_child"><socket_parent>/bodyset/{child}</socket_parent>'
+        "<translation>0 0 0</translation><orientation>0 0 0</orientation></PhysicalOffsetFrame>"
+        "</frames>"
+        f"<SpatialTransform>{axes}</SpatialTransform>"
+        "</CustomJoint>"
+    )
+
+
+def _body(name: str, inertia: pin.Inertia) -> str:
+    I = inertia.inertia
+    return (
+        f'<Body name="{name}"><mass>{inertia.mass:.9g}</mass><mass_center>{_vec(inertia.lever)}</mass_center>'
+        f"<inertia>{_vec([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}</inertia></Body>"
+    )
+
+
+def to_osim(skeleton: Skeleton) -> str:
+    """The skeleton as OpenSim 4 model XML (a string; the caller writes it atomically)."""
+    model = skeleton.model
+    segment_of = _segment_of_joint(model)
+    lower, upper, q0 = model.lowerPositionLimit, model.upperPositionLimit, skeleton.neutral
+    bodies = [_body(seg, model.inertias[jid]) for jid, seg in sorted(segment_of.items())]
+
+    # the pelvis: free flyer -> 3 rotations + 3 translations from ground
+    e = np.eye(3)
+    pelvis_coords = [_coordinate(f"pelvis_{n}", -np.pi, np.pi, 0.0, False) for n in ("rz", "ry", "rx")]
+    pelvis_coords += [_coordinate(f"pelvis_t{a}", -10.0, 10.0, float(q0[i]), False) for i, a in enumerate("xyz")]
+    joints = [_custom_joint(
+        "pelvis", "/ground", segment_of[1], np.zeros(3), pelvis_coords,
+        [(e[2], "pelvis_rz"), (e[1], "pelvis_ry"), (e[0], "pelvis_rx")],
+        [(e[0], "pelvis_tx"), (e[1], "pelvis_ty"), (e[2], "pelvis_tz")],
+    )]
+
+    # joint groups: a chain of revolutes ending at the joint that carries a segment
+    for group, q_idx in skeleton.joints.items():
+        jids = [j for j in range(2, model.njoints) if model.joints[j].idx_q in q_idx]
+        first, last = jids[0], jids[-1]
+        parent_segment = segment_of[model.parents[first]]
+        coords, rotations = [], []
+        for j in jids:
+            iq = model.joints[j].idx_q
+            name = model.names[j]
+            coords.append(_coordinate(name, lower[iq], upper[iq], float(q0[iq]), True))
+            rotations.append(np.asarray(model.joints[j].extract().axis, float))
+        names = [model.names[j] for j in jids]
+        full = _complete_axes(rotations)
+        rot = [(a, names[i] if used else None) for i, (a, used) in enumerate(full)]
+        joints.append(_custom_joint(
+            group, f"/bodyset/{parent_segment}", segment_of[last],
+            model.jointPlacements[first].translation, coords, rot,
+            [(e[0], None), (e[1], None), (e[2], None)],
+        ))
+
+    markers = []
+    for name, fid in skeleton.marker_frames.items():
+        frame = model.frames[fid]
+        markers.append(
+            f'<Marker name="{escape(name)}"><socket_parent_frame>/bodyset/{segment_of[frame.parentJoint]}'
+            f"</socket_parent_frame><location>{_vec(frame.placement.translation)}</location>"
+            "<fixed>false</fixed></Marker>"
+        )
+    return (
+        '<?xml version="1.0" encoding="UTF-8" ?>\n'
+        '<OpenSimDocument Version="40000">\n'
+        f'<Model name="{escape(skeleton.name)}">\n'
+        f"<credits>posture: {escape(skeleton.subject.sex)} {skeleton.subject.stature_m:.3f} m "
+        f"{skeleton.subject.mass_kg:.1f} kg; segment parameters {escape(skeleton.subject.population)}</credits>\n"
+        f"<gravity>{_vec(GRAVITY)}</gravity>\n"
+        '<Ground name="ground"></Ground>\n'
+        f'<BodySet name="bodyset"><objects>{"".join(bodies)}</objects></BodySet>\n'
+        f'<JointSet name="jointset"><objects>{"".join(joints)}</objects></JointSet>\n'
+        f'<MarkerSet name="markerset"><objects>{"".join(markers)}</objects></MarkerSet>\n'
+        "</Model>\n</OpenSimDocument>\n"
+    )
+
+
+def osim_coordinates(skeleton: Skeleton, q: np.ndarray) -> dict[str, np.ndarray]:
+    """OpenSim coordinate values (rad, m) of Pinocchio configurations ``q`` (T, nq).
+
+    Joint-group coordinates are the revolute angles themselves; the pelvis rotation is the
+    body-fixed z-y-x decomposition of the free-flyer quaternion.
+    """
+    q = np.atleast_2d(np.asarray(q, float))
+    model = skeleton.model
+    out: dict[str, np.ndarray] = {}
+    for j in range(2, model.njoints):
+        out[model.names[j]] = q[:, model.joints[j].idx_q]
+    rz, ry, rx = [], [], []
+    for row in q:
+        R = pin.Quaternion(row[6], row[3], row[4], row[5]).toRotationMatrix()
+        # R = Rz(a) Ry(b) Rx(c)
+        b = np.arcsin(-np.clip(R[2, 0], -1, 1))
+        a = np.arctan2(R[1, 0], R[0, 0])
+        c = np.arctan2(R[2, 1], R[2, 2])
+        rz.append(a), ry.append(b), rx.append(c)
+    out["pelvis_rz"], out["pelvis_ry"], out["pelvis_rx"] = np.array(rz), np.array(ry), np.array(rx)
+    for i, a in enumerate("xyz"):
+        out[f"pelvis_t{a}"] = q[:, i]
+    return out
