@@ -13,3 +13,6 @@ from .errors import (
     ViewerError as ViewerError,
 )
 from .types import Subject as Subject
+from .anthropometry import SEGMENTS as SEGMENTS, segment_table as segment_table
+from .build import build_skeleton as build_skeleton
+from .skeleton import Skeleton as Skeleton

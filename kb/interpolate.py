@@ -1,0 +1,358 @@
+"""Interpolation of every indexed value over stature and mass, the method chosen by measurement.
+
+Every candidate is a linear smoother of one form: a kernel matrix ``A = k(z, z) + nugget I`` plus
+a linear trend in the anthropometric predictors ``H = [1, stature, mass(, female)]``, solved as
+universal kriging / a partial spline (``w = Q y``, ``Q = A^-1 - A^-1 H (H' A^-1 H)^-1 H' A^-1``):
+
+========  =====================================================================================
+linear    no kernel (``A = I``): ordinary least squares; variance ``s2 (1 + h' (H'H)^-1 h)``
+rbf       thin-plate spline ``r^2 log r`` with smoothing (the ``nugget``), as
+          ``scipy.interpolate.RBFInterpolator(kernel="thin_plate_spline", degree=1)`` computes it;
+          smoothing from ``SMOOTHING_GRID`` by leave-one-subject-out error; variance: the LOSO
+          mean square error times the trend's leverage ``1 + h' (H'H)^-1 h``
+gp        Gaussian process, squared-exponential kernel plus noise ratio, the trend's coefficients
+          with a vague prior (Rasmussen & Williams 2006, sec. 2.7); length scale and noise ratio
+          from ``LENGTHSCALE_GRID`` x ``NOISE_GRID`` by restricted marginal likelihood, signal
+          variance profiled out; kriging variance plus noise
+========  =====================================================================================
+
+For such a smoother the leave-one-out residual is exact in closed form, ``(Q y)_i / Q_ii``
+(the spline and kriging identity), so leave-one-subject-out costs one fit. Values are per
+subject (mean of its trials), so leaving one subject out is leaving one row out.
+
+Sex is handled ``per_sex`` (one fit per sex), as a ``factor`` (one fit with an additive ``female``
+term) or, with one sex only, ``single``. Inputs are standardised (``Scaling``). For every
+quantity each (method, sex mode) is scored by its LOSO RMSE and the lowest wins (``select``; a
+more complex candidate must win by ``COMPLEXITY_MARGIN``); winners and all scores are stored in
+the database (``models`` table, ``method_choice`` metadata). Away from the subjects both kernels
+fall back to the linear trend, so a taller body gets the data's trend, not an oscillation.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+METHODS = ("linear", "rbf", "gp")
+SMOOTHING_GRID = (0.01, 0.1, 1.0, 10.0, 100.0)
+LENGTHSCALE_GRID = (0.3, 0.5, 0.8, 1.2, 2.0, 3.5)
+NOISE_GRID = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
+#: fewest subjects a fit needs (trend: 3 or 4 coefficients, and residual degrees of freedom)
+MIN_SUBJECTS = 5
+#: a more complex candidate must beat a simpler one by this fraction of RMSE per complexity step
+COMPLEXITY_MARGIN = 0.01
+SEXES = ("female", "male")
+
+
+@dataclass(frozen=True)
+class Scaling:
+    """Standardisation of (stature_m, mass_kg): ``z = (x - mean) / sd``."""
+
+    mean: tuple[float, float]
+    sd: tuple[float, float]
+
+    @classmethod
+    def of(cls, stature_m: np.ndarray, mass_kg: np.ndarray) -> "Scaling":
+        # floors keep a cohort of one stature from dividing by zero: 1 cm, 1 kg
+        return cls((float(np.mean(stature_m)), float(np.mean(mass_kg))),
+                   (max(float(np.std(stature_m)), 0.01), max(float(np.std(mass_kg)), 1.0)))
+
+    def __call__(self, stature_m: np.ndarray, mass_kg: np.ndarray) -> np.ndarray:
+        """(N, 2) standardised inputs."""
+        x = np.column_stack([np.asarray(stature_m, float), np.asarray(mass_kg, float)])
+        return (x - np.asarray(self.mean)) / np.asarray(self.sd)
+
+
+@dataclass(frozen=True)
+class Choice:
+    """The model chosen for one quantity, and every candidate's leave-one-subject-out RMSE."""
+
+    method: str
+    sex_mode: str
+    params: dict[str, float] = field(default_factory=dict)
+    loso_rmse: dict[str, float] = field(default_factory=dict)
+    n_subjects: int = 0
+
+    @property
+    def key(self) -> str:
+        """Groups quantities that share a fit."""
+        return json.dumps([self.method, self.sex_mode, self.params], sort_keys=True)
+
+
+def _basis(z: np.ndarray, female: np.ndarray | None) -> np.ndarray:
+    cols = [np.ones(len(z)), z[:, 0], z[:, 1]]
+    if female is not None:
+        cols.append(np.asarray(female, float))
+    return np.column_stack(cols)
+
+
+def _kernel(method: str, params: dict[str, float], a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(len(a), len(b)) kernel: none (linear), thin-plate spline (rbf), squared exponential (gp)."""
+    if method == "linear":
+        return np.zeros((len(a), len(b)))
+    d2 = np.maximum((a**2).sum(1)[:, None] + (b**2).sum(1)[None, :] - 2 * a @ b.T, 0.0)
+    if method == "rbf":  # r^2 log r = 0.5 r^2 log r^2, and 0 at r = 0
+        return 0.5 * d2 * np.log(np.where(d2 > 0, d2, 1.0))
+    return np.exp(-0.5 * d2 / params["lengthscale"] ** 2)
+
+
+def _nugget(method: str, params: dict[str, float]) -> float:
+    return {"linear": 1.0, "rbf": params.get("smoothing", 0.0), "gp": params.get("noise_ratio", 0.0)}[method]
+
+
+def _quadratic(x: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """(N,) ``x_i' m x_i`` for the rows of ``x``."""
+    return ((x @ m) * x).sum(1)
+
+
+class _Fit:
+    """One candidate fitted to ``y`` (n, Q) at ``z`` (n, 2); ``female`` (n,) adds the sex term."""
+
+    def __init__(self, method: str, params: dict[str, float], z: np.ndarray, y: np.ndarray,
+                 female: np.ndarray | None = None):
+        self.method, self.params, self.z = method, params, z
+        self.uses_sex = female is not None
+        n = len(z)
+        h = _basis(z, female)
+        self.nugget = _nugget(method, params)
+        self.a_inv = np.linalg.inv(_kernel(method, params, z, z) + self.nugget * np.eye(n))
+        self.aih = self.a_inv @ h
+        self.m_inv = np.linalg.pinv(h.T @ self.aih)
+        q = self.a_inv - self.aih @ self.m_inv @ self.aih.T
+        self.w = q @ y
+        self.beta = self.m_inv @ self.aih.T @ y
+        self.loo_residual = self.w / np.diag(q)[:, None]
+        dof = max(n - np.linalg.matrix_rank(h), 1)
+        if method == "rbf":
+            self.s2 = (self.loo_residual**2).mean(0)
+            self.hth_inv = np.linalg.pinv(h.T @ h)
+        else:  # y' Q y / (n - m): the profiled signal (gp) or noise (linear) variance
+            self.s2 = np.maximum((y * self.w).sum(0), 0.0) / dof  # >= 0 also for a constant y
+
+    def predict(self, z: np.ndarray, female: np.ndarray | None = None, *, with_var: bool = True
+                ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Mean (N, Q) and predictive variance (N, Q) for a new individual."""
+        h = _basis(z, female if self.uses_sex else None)
+        k = _kernel(self.method, self.params, z, self.z)
+        mean = k @ self.w + h @ self.beta
+        if not with_var:
+            return mean, None
+        if self.method == "rbf":
+            return mean, self.s2 * (1 + _quadratic(h, self.hth_inv))[:, None]
+        r = h - k @ self.aih
+        kss = 1.0 if self.method == "gp" else 0.0
+        shrink = kss + self.nugget - _quadratic(k, self.a_inv) + _quadratic(r, self.m_inv)
+        return mean, self.s2 * np.clip(shrink, 0.0, None)[:, None]
+
+
+class ModeFit:
+    """One method fitted with one sex handling; ``predict`` takes each body's sex."""
+
+    def __init__(self, method: str, sex_mode: str, params: dict[str, float], z: np.ndarray,
+                 y: np.ndarray, sex: np.ndarray):
+        self.sex_mode = sex_mode
+        if sex_mode == "per_sex":
+            self.rows = {s: sex == s for s in SEXES if (sex == s).any()}
+            self.fits = {s: _Fit(method, params, z[rows], y[rows]) for s, rows in self.rows.items()}
+        else:
+            self.fit = _Fit(method, params, z, y, female=(sex == "female") if sex_mode == "factor" else None)
+
+    def loo_residual(self) -> np.ndarray:
+        """(n, Q) exact leave-one-out residual of every training subject."""
+        if self.sex_mode != "per_sex":
+            return self.fit.loo_residual
+        n = sum(int(r.sum()) for r in self.rows.values())
+        out = np.empty((n, self.fits[next(iter(self.fits))].w.shape[1]))
+        for s, rows in self.rows.items():
+            out[rows] = self.fits[s].loo_residual
+        return out
+
+    def predict(self, z: np.ndarray, sex: np.ndarray, *, with_var: bool = True
+                ) -> tuple[np.ndarray, np.ndarray | None]:
+        if self.sex_mode != "per_sex":
+            return self.fit.predict(z, sex == "female", with_var=with_var)
+        q = next(iter(self.fits.values())).w.shape[1]
+        mean = np.full((len(z), q), np.nan)
+        var = np.full((len(z), q), np.nan) if with_var else None
+        for s, fit in self.fits.items():
+            rows = sex == s
+            if rows.any():
+                m, v = fit.predict(z[rows], with_var=with_var)
+                mean[rows] = m
+                if with_var:
+                    var[rows] = v
+        return mean, var
+
+
+def loso_predictions(method: str, sex_mode: str, params: dict[str, float], z: np.ndarray,
+                     y: np.ndarray, sex: np.ndarray) -> np.ndarray:
+    """(n, Q) prediction of each subject by the model fitted to all the other subjects."""
+    return y - ModeFit(method, sex_mode, params, z, y, sex).loo_residual()
+
+
+def sex_modes(sex: np.ndarray) -> list[str]:
+    """Sex handlings the data allow: per sex with enough subjects of each, factor with both."""
+    counts = [int((sex == s).sum()) for s in SEXES]
+    if min(counts) == 0:
+        return ["single"]
+    modes = ["factor"] if min(counts) >= 2 else ["single"]
+    if min(counts) > MIN_SUBJECTS:
+        modes.append("per_sex")
+    return modes
+
+
+def _gp_params(z: np.ndarray, y: np.ndarray, sex: np.ndarray, sex_mode: str) -> list[dict[str, float]]:
+    """Per column, the grid point of highest restricted marginal likelihood (signal variance profiled)."""
+    groups = [sex == s for s in SEXES if (sex == s).any()] if sex_mode == "per_sex" else [np.ones(len(z), bool)]
+    grid = [{"lengthscale": l, "noise_ratio": r} for l in LENGTHSCALE_GRID for r in NOISE_GRID]
+    loglik = np.zeros((len(grid), y.shape[1]))
+    for rows in groups:
+        female = (sex[rows] == "female") if sex_mode == "factor" else None
+        h = _basis(z[rows], female)
+        n, m = int(rows.sum()), np.linalg.matrix_rank(h)
+        for g, params in enumerate(grid):
+            fit = _Fit("gp", params, z[rows], y[rows], female)
+            quad = np.maximum(fit.s2 * max(n - m, 1), 1e-300)
+            logdet_a = -np.linalg.slogdet(fit.a_inv)[1]
+            logdet_m = np.linalg.slogdet(h.T @ fit.aih)[1]
+            loglik[g] += -0.5 * (n - m) * np.log(quad) - 0.5 * logdet_a - 0.5 * logdet_m
+    return [grid[g] for g in loglik.argmax(0)]
+
+
+def _rmse(pred: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.sqrt(((pred - y) ** 2).mean(0))
+
+
+def _candidates(z: np.ndarray, y: np.ndarray, sex: np.ndarray
+                ) -> dict[str, tuple[list[dict[str, float]], np.ndarray]]:
+    """Candidate "method/sex_mode" -> (params per column, LOSO RMSE per column)."""
+    out = {}
+    for mode in sex_modes(sex):
+        out[f"linear/{mode}"] = ([{}] * y.shape[1], _rmse(loso_predictions("linear", mode, {}, z, y, sex), y))
+        scores = np.array([_rmse(loso_predictions("rbf", mode, {"smoothing": s}, z, y, sex), y)
+                           for s in SMOOTHING_GRID])
+        best = scores.argmin(0)
+        out[f"rbf/{mode}"] = ([{"smoothing": SMOOTHING_GRID[b]} for b in best], scores.min(0))
+        params = _gp_params(z, y, sex, mode)
+        rmse = np.empty(y.shape[1])
+        for key in {json.dumps(p, sort_keys=True) for p in params}:
+            cols = [j for j, p in enumerate(params) if json.dumps(p, sort_keys=True) == key]
+            rmse[cols] = _rmse(loso_predictions("gp", mode, json.loads(key), z, y[:, cols], sex), y[:, cols])
+        out[f"gp/{mode}"] = (params, rmse)
+    return out
+
+
+def _complexity(candidate: str) -> int:
+    """0 for linear with one sex term, up by method (linear, rbf, gp) and for one fit per sex."""
+    method, mode = candidate.split("/")
+    return METHODS.index(method) + (mode == "per_sex")
+
+
+def select(z: np.ndarray, values: pd.DataFrame, sex: np.ndarray) -> dict[str, Choice]:
+    """Choose, for every column of ``values`` (subjects x quantities), the model of lowest LOSO RMSE.
+
+    Columns are fitted on the subjects where they are finite; a column with fewer than
+    ``MIN_SUBJECTS + 1`` finite subjects is left out (it cannot be validated).
+    """
+    choices: dict[str, Choice] = {}
+    finite = values.notna().to_numpy()
+    patterns: dict[bytes, list[str]] = {}
+    for j, name in enumerate(values.columns):
+        if finite[:, j].sum() > MIN_SUBJECTS:
+            patterns.setdefault(finite[:, j].tobytes(), []).append(name)
+    for key, names in patterns.items():
+        rows = np.frombuffer(key, dtype=bool)
+        y = values.loc[rows, names].to_numpy(float)
+        cands = _candidates(z[rows], y, sex[rows])
+        for j, name in enumerate(names):
+            scores = {c: float(rmse[j]) for c, (_, rmse) in cands.items()}
+            # round-off (a constant quantity) is a tie, and ties go to the simpler model
+            eps = 1e-9 * (np.abs(y[:, j]).max() + 1e-12)
+            best = min(scores, key=lambda c: (scores[c] + eps) * (1 + COMPLEXITY_MARGIN * _complexity(c)))
+            method, mode = best.split("/")
+            choices[name] = Choice(method, mode, cands[best][0][j], scores, int(rows.sum()))
+    return choices
+
+
+def shared_fits(values: pd.DataFrame, choices: dict[str, Choice]
+                ) -> list[tuple[list[str], np.ndarray, tuple[str, str, dict[str, float]]]]:
+    """Quantities that share one fit: same choice, same subjects with a value.
+
+    Returns (quantity names, (n,) bool rows of ``values``, (method, sex_mode, params)) per fit.
+    """
+    groups: dict[tuple[str, bytes], list[str]] = {}
+    for q in values.columns:
+        if q in choices:
+            groups.setdefault((choices[q].key, values[q].notna().to_numpy().tobytes()), []).append(q)
+    return [(names, np.frombuffer(mask, dtype=bool), tuple(json.loads(key))) for (key, mask), names in groups.items()]
+
+
+class Interpolant:
+    """Every modelled quantity as a function of (stature_m, mass_kg, sex), like RBFInterpolator.
+
+    Parameters
+    ----------
+    stature_m, mass_kg : (n,) the measured subjects
+    sex : (n,) "female" / "male"
+    values : DataFrame (n, Q), the subjects' values (NaN where missing)
+    choices : quantity -> Choice (from ``select`` or the database)
+    scaling : input standardisation
+    """
+
+    def __init__(self, stature_m: np.ndarray, mass_kg: np.ndarray, sex: np.ndarray, values: pd.DataFrame,
+                 choices: dict[str, Choice], scaling: Scaling):
+        self.scaling = scaling
+        self.quantities = tuple(q for q in values.columns if q in choices)
+        self.sexes = tuple(s for s in SEXES if (sex == s).any())
+        z = scaling(stature_m, mass_kg)
+        self._groups = []
+        for names, rows, (method, mode, params) in shared_fits(values, choices):
+            y = values.loc[rows, names].to_numpy(float)
+            fit = ModeFit(method, mode, params, z[rows], y, sex[rows])
+            pooled = fit if mode == "single" else ModeFit(method, "single", params, z[rows], y, sex[rows])
+            cols = np.array([self.quantities.index(n) for n in names])
+            self._groups.append((cols, fit, pooled))
+
+    def __call__(self, stature_m: np.ndarray, mass_kg: np.ndarray, sex: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and sd, each (N, Q) in the quantities' units; ``sex`` "" uses the sex-pooled fit."""
+        z = self.scaling(stature_m, mass_kg)
+        mean = np.full((len(z), len(self.quantities)), np.nan)
+        var = np.full_like(mean, np.nan)
+        pooled_rows = sex == ""
+        for cols, fit, pooled in self._groups:
+            for rows, f in ((~pooled_rows, fit), (pooled_rows, pooled)):
+                if rows.any():
+                    m, v = f.predict(z[rows], sex[rows])
+                    mean[np.ix_(rows, cols)] = m
+                    var[np.ix_(rows, cols)] = v
+        return mean, np.sqrt(var)
+
+
+def choice_to_row(quantity: str, kind: str, c: Choice) -> tuple[Any, ...]:
+    """A ``models`` table row."""
+    return (quantity, kind, c.method, c.sex_mode, json.dumps(c.params), json.dumps(c.loso_rmse), c.n_subjects)
+
+
+def choice_from_row(row: tuple[Any, ...]) -> Choice:
+    """Inverse of ``choice_to_row`` (without quantity and kind)."""
+    method, sex_mode, params, loso, n = row
+    return Choice(method, sex_mode, json.loads(params), json.loads(loso), int(n))
+
+
+def method_summary(choices: dict[str, Choice]) -> dict[str, Any]:
+    """Per candidate: how often chosen, and the mean LOSO RMSE relative to the best candidate."""
+    out: dict[str, Any] = {}
+    for c in choices.values():
+        best = min(c.loso_rmse.values())
+        for cand, rmse in c.loso_rmse.items():
+            e = out.setdefault(cand, {"chosen": 0, "relative_rmse": []})
+            if max(c.loso_rmse.values()) > 1e-10:  # a constant quantity has only round-off to compare
+                e["relative_rmse"].append(rmse / best)
+        out[f"{c.method}/{c.sex_mode}"]["chosen"] += 1
+    for e in out.values():
+        e["relative_rmse"] = float(np.mean(e["relative_rmse"])) if e["relative_rmse"] else 1.0
+    return out

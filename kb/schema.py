@@ -1,0 +1,152 @@
+"""The knowledge base's SQLite schema (version ``SCHEMA_VERSION``), documented in docs/kb_schema.md.
+
+Tables
+------
+``metadata``      key -> JSON value: ``schema_version``, ``built_utc``, ``n_trials``, ``n_subjects``,
+                  ``sexes``, ``input_scaling`` (mean and sd of stature_m, mass_kg), ``method_choice``
+                  (per candidate method: mean normalised leave-one-subject-out error, count chosen).
+``subjects``      one row per measured person (name, sex, stature_m, mass_kg).
+``trials``        one row per trial; ``UNIQUE (capture_sha256, subject_id)`` stores a trial once.
+``trial_values``  long table of indexed values: (trial_id, quantity, kind, value); ``quantity`` carries
+                  its unit in the name (``knee_l_deg``, ``torque_l5s1_nm``, ``resonance_head_hz``).
+``trial_comfort`` the trial's comfort.csv rows, when the folder has one.
+``models``        per quantity: the interpolation method chosen by measurement, its sex handling, its
+                  parameters and the leave-one-subject-out RMSE of every candidate (JSON).
+"""
+from __future__ import annotations
+
+import json
+import sqlite3
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from skeletons.errors import KnowledgeBaseError
+
+SCHEMA_VERSION = 1
+
+#: kinds of indexed value, in the order of the query output
+KINDS = ("angle", "torque", "contact", "comfort", "vibration")
+
+SCHEMA_SQL = """
+CREATE TABLE IF NOT EXISTS metadata (
+    key   TEXT PRIMARY KEY,
+    value TEXT NOT NULL                      -- JSON
+);
+CREATE TABLE IF NOT EXISTS subjects (
+    subject_id INTEGER PRIMARY KEY,
+    name       TEXT NOT NULL,
+    sex        TEXT NOT NULL CHECK (sex IN ('female', 'male')),
+    stature_m  REAL NOT NULL,
+    mass_kg    REAL NOT NULL,
+    UNIQUE (name, sex, stature_m, mass_kg)
+);
+CREATE TABLE IF NOT EXISTS trials (
+    trial_id       INTEGER PRIMARY KEY,
+    subject_id     INTEGER NOT NULL REFERENCES subjects (subject_id),
+    trial          TEXT NOT NULL,
+    capture_sha256 TEXT NOT NULL,
+    capture_file   TEXT,
+    capture_format TEXT,
+    rate_hz        REAL,
+    frames         INTEGER,
+    seated_frames  INTEGER,
+    marker_rms_m   REAL,
+    results_dir    TEXT NOT NULL,
+    summary_json   TEXT NOT NULL,
+    added_utc      TEXT NOT NULL,
+    UNIQUE (capture_sha256, subject_id)
+);
+CREATE TABLE IF NOT EXISTS trial_values (
+    trial_id INTEGER NOT NULL REFERENCES trials (trial_id),
+    quantity TEXT NOT NULL,
+    kind     TEXT NOT NULL CHECK (kind IN ('angle', 'torque', 'contact', 'comfort', 'vibration')),
+    value    REAL,                           -- NULL where the trial could not give it
+    PRIMARY KEY (trial_id, quantity)
+);
+CREATE TABLE IF NOT EXISTS trial_comfort (
+    trial_id         INTEGER NOT NULL REFERENCES trials (trial_id),
+    angle            TEXT NOT NULL,
+    value_deg        REAL,
+    low_deg          REAL,
+    high_deg         REAL,
+    verdict          TEXT,
+    distance_deg     REAL,
+    discomfort_score REAL,
+    source           TEXT,
+    evidence         TEXT,
+    PRIMARY KEY (trial_id, angle)
+);
+CREATE TABLE IF NOT EXISTS models (
+    quantity   TEXT PRIMARY KEY,
+    kind       TEXT NOT NULL,
+    method     TEXT NOT NULL,                -- linear | rbf | gp
+    sex_mode   TEXT NOT NULL,                -- per_sex | factor | single
+    params     TEXT NOT NULL,                -- JSON
+    loso_rmse  TEXT NOT NULL,                -- JSON: candidate "method/sex_mode" -> RMSE in the quantity's unit
+    n_subjects INTEGER NOT NULL
+);
+"""
+
+
+def create(con: sqlite3.Connection) -> None:
+    """Create the tables (idempotent) and stamp the schema version."""
+    con.executescript(SCHEMA_SQL)
+    set_meta(con, "schema_version", SCHEMA_VERSION)
+
+
+def set_meta(con: sqlite3.Connection, key: str, value: Any) -> None:
+    con.execute("INSERT OR REPLACE INTO metadata (key, value) VALUES (?, ?)", (key, json.dumps(value)))
+
+
+def get_meta(con: sqlite3.Connection, key: str, default: Any = None) -> Any:
+    row = con.execute("SELECT value FROM metadata WHERE key = ?", (key,)).fetchone()
+    return default if row is None else json.loads(row[0])
+
+
+def connect(path: str | Path, *, must_exist: bool = True) -> sqlite3.Connection:
+    """Open a knowledge-base file and check its schema version.
+
+    Raises
+    ------
+    KnowledgeBaseError
+        The file is missing, is not SQLite, or has another schema version.
+    """
+    path = Path(path)
+    if must_exist and not path.is_file():
+        raise KnowledgeBaseError(f"{path}: knowledge base not found. Build it with 'posture kb build RESULTS --out {path}'.")
+    try:
+        con = sqlite3.connect(path)
+        version = get_meta(con, "schema_version") if path.stat().st_size else SCHEMA_VERSION
+    except sqlite3.DatabaseError as exc:
+        raise KnowledgeBaseError(f"{path}: not a knowledge-base database ({exc}). "
+                                 f"Rebuild it with 'posture kb build RESULTS --out {path}'.") from None
+    if version != SCHEMA_VERSION:
+        con.close()
+        raise KnowledgeBaseError(f"{path}: knowledge-base schema version {version}; this posture reads version "
+                                 f"{SCHEMA_VERSION}. Rebuild it with 'posture kb build RESULTS --out NEW.sqlite'.")
+    return con
+
+
+def subject_table(con: sqlite3.Connection) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, str]]:
+    """The measured subjects and their values, averaged over each subject's trials.
+
+    Returns
+    -------
+    subjects : DataFrame, one row per subject: ``subject_id, name, sex, stature_m, mass_kg, n_trials``
+    values : DataFrame (subjects x quantities), same row order; NaN where no trial gave the value
+    kinds : quantity -> kind (``KINDS``)
+    """
+    subjects = pd.read_sql_query(
+        "SELECT s.subject_id, s.name, s.sex, s.stature_m, s.mass_kg, COUNT(t.trial_id) AS n_trials "
+        "FROM subjects s JOIN trials t USING (subject_id) GROUP BY s.subject_id ORDER BY s.subject_id", con)
+    long = pd.read_sql_query(
+        "SELECT t.subject_id, v.quantity, v.kind, v.value FROM trial_values v JOIN trials t USING (trial_id)", con)
+    long["value"] = long["value"].astype(float)
+    kinds = dict(zip(long["quantity"], long["kind"]))
+    order = sorted(kinds, key=lambda q: KINDS.index(kinds[q]))
+    values = (long.groupby(["subject_id", "quantity"])["value"].mean().unstack("quantity")
+              .reindex(index=subjects["subject_id"], columns=order).reset_index(drop=True))
+    values.columns.name = None
+    return subjects, values, kinds

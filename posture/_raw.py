@@ -1,0 +1,29 @@
+"""What a format reader hands to ``posture.capture``: marker data in the file's own units and axes."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass
+class RawCapture:
+    """Markers as stored in a file, before units, axes and names are made the project's.
+
+    ``positions`` is (T, M, 3) in the file's units and axes, NaN where missing (the reader has
+    already applied its format's own missing-data rule, e.g. C3D residual < 0).
+    """
+
+    format: str                      # "c3d", "trc" or "csv"
+    labels: list[str]
+    positions: np.ndarray
+    rate_hz: float
+    units: str | None                # as written in the file ("mm", "m", "mete", ...), None if absent
+    vendor: str = "unknown"
+    up_hint: str | None = None       # the file's own statement of its up axis ("+z", "+y", ...)
+    up_hint_source: str = ""         # where up_hint comes from ("POINT:Y_SCREEN", "OpenSim TRC")
+    first_frame: int = 0
+    dropped: list[str] = field(default_factory=list)   # model outputs left out (not markers)
+    notes: list[str] = field(default_factory=list)
+    extras: dict[str, Any] = field(default_factory=dict)

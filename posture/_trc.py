@@ -1,0 +1,165 @@
+"""TRC files (Motion Analysis / EVaRT / Cortex, OpenSim, AddBiomechanics): read tolerantly, write plainly.
+
+Layout: ``PathFileType 4 (X/Y/Z) <name>``; a line of header keys (``DataRate CameraRate NumFrames
+NumMarkers Units OrigDataRate OrigDataStartFrame OrigNumFrames``) and one of their values; the
+labels row (``Frame# Time L1 _ _ L2 ...``); the ``X1 Y1 Z1 ...`` row; data rows ``frame time x y z ...``.
+Motion Analysis files use CRLF, leave gaps as empty cells, may append unnamed triplets and may
+state a ``NumMarkers`` that disagrees with the labels; all of that is tolerated and noted.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from skeletons.errors import CaptureError
+
+from ._raw import RawCapture
+
+HEADER_KEYS = ("DataRate", "CameraRate", "NumFrames", "NumMarkers", "Units", "OrigDataRate",
+               "OrigDataStartFrame", "OrigNumFrames")
+#: labels of the OpenSim-family marker sets: their TRC files are Y-up
+_OPENSIM_FAMILY = ("opensim_gait", "opencap")
+
+
+def _cells(line: str) -> list[str]:
+    return [c.strip() for c in line.split("\t")] if "\t" in line else line.split()
+
+
+def _number(text: str | None, key: str, where: str) -> float | None:
+    if text is None or text == "":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise CaptureError(f"{where}: header {key}={text!r} is not a number. Fix the TRC header "
+                           "(line 3) or export the file again.") from None
+
+
+def is_trc_text(head: bytes) -> bool:
+    """True when the first bytes look like a TRC file."""
+    return head.lstrip(b"\xef\xbb\xbf").startswith(b"PathFileType")
+
+
+def read_trc(path: Path) -> RawCapture:
+    """Read a TRC file into a RawCapture (file units and axes)."""
+    where = path.name
+    raw_bytes = path.read_bytes()
+    text = raw_bytes.decode("utf-8", errors="replace").lstrip("\ufeff")
+    crlf = b"\r\n" in raw_bytes[:4096]
+    lines = text.splitlines()
+    if not lines or not lines[0].startswith("PathFileType"):
+        raise CaptureError(f"{where}: not a TRC file (first line does not start with 'PathFileType'). "
+                           "Export it again as TRC, or give a .c3d/.csv file its own extension.")
+    if len(lines) < 5:
+        raise CaptureError(f"{where}: TRC header is incomplete ({len(lines)} lines; 5 needed). "
+                           "The file is truncated; export it again.")
+    keys, values = _cells(lines[1]), _cells(lines[2])
+    header = dict(zip(keys, values))
+    if "DataRate" not in header:
+        raise CaptureError(f"{where}: TRC header has no DataRate (keys: {' '.join(keys[:8])}). "
+                           "Fix line 2-3 of the header or export the file again.")
+    notes: list[str] = []
+    label_cells = lines[3].split("\t") if "\t" in lines[3] else lines[3].split()
+    labels = [c.strip() for c in label_cells[2::3]]
+    while labels and not labels[-1]:
+        labels.pop()
+    for i, lab in enumerate(labels):
+        if not lab:
+            labels[i] = f"unnamed_{i + 1}"
+            notes.append(f"marker {i + 1} has no label; named {labels[i]}")
+    n_markers = len(labels)
+    declared = _number(header.get("NumMarkers"), "NumMarkers", where)
+    if declared is not None and int(declared) != n_markers:
+        notes.append(f"header says NumMarkers={int(declared)} but there are {n_markers} labels; read the {n_markers} labelled markers")
+    need = 2 + 3 * n_markers
+    rows: list[list[str]] = []
+    frame_numbers: list[str] = []
+    times: list[str] = []
+    longest = 0
+    for lineno, line in enumerate(lines[5:], start=6):
+        if not line.strip():
+            continue
+        cells = line.split("\t") if "\t" in line else line.split()
+        if len(cells) < need:
+            raise CaptureError(
+                f"{where}: data row at line {lineno} has {max(len(cells) - 2, 0)} values but {n_markers} labels need "
+                f"{3 * n_markers}. The file is truncated or its labels row is wrong; export it again.")
+        longest = max(longest, len(cells))
+        frame_numbers.append(cells[0].strip())
+        times.append(cells[1].strip())
+        rows.append(cells[2:need])
+    if longest > need and (longest - need) // 3 > 0:
+        notes.append(f"rows carry up to {(longest - need) // 3} unnamed trailing triplets; ignored")
+    n_frames = len(rows)
+    declared_frames = _number(header.get("NumFrames"), "NumFrames", where)
+    if declared_frames is not None and n_frames < int(declared_frames):
+        raise CaptureError(f"{where}: header declares {int(declared_frames)} frames but only {n_frames} data rows "
+                           "were found. The file is truncated; export it again.")
+    if declared_frames is not None and n_frames > int(declared_frames):
+        notes.append(f"header says NumFrames={int(declared_frames)} but {n_frames} rows were read; kept all rows")
+    flat = [c.strip() or "nan" for row in rows for c in row]
+    try:
+        values_arr = np.array(flat, dtype=float) if flat else np.empty(0)
+    except ValueError as exc:
+        raise CaptureError(f"{where}: a data cell is not a number ({exc}). Check the file is a TRC export.") from None
+    positions = values_arr.reshape(n_frames, n_markers, 3)
+    rate = _number(header.get("DataRate"), "DataRate", where)
+    if rate is None or not math.isfinite(rate) or rate <= 0:
+        rate = _rate_from_times(times, where)
+        notes.append(f"DataRate missing or not positive; rate {rate:.6g} Hz taken from the Time column")
+    first_frame = 0  # 0-based index of the first row; TRC frame numbers usually start at 1
+    if frame_numbers:
+        try:
+            first_frame = max(int(float(frame_numbers[0])) - 1, 0)
+        except ValueError:
+            first_frame = 0
+    if crlf:
+        vendor = "Motion Analysis"
+    elif header.get("OrigDataStartFrame", "").strip() == "0" and header.get("Units", "").strip() == "m":
+        vendor = "AddBiomechanics"
+    else:
+        vendor = "OpenSim"
+    return RawCapture(
+        format="trc", labels=labels, positions=positions, rate_hz=float(rate),
+        units=header.get("Units") or None, vendor=vendor, first_frame=first_frame, notes=notes,
+        extras={"trc_header": header, "line_endings": "CRLF" if crlf else "LF"},
+    )
+
+
+def _rate_from_times(times: list[str], where: str) -> float:
+    try:
+        t = np.array([float(x) for x in times])
+    except ValueError:
+        t = np.empty(0)
+    dt = np.diff(t)
+    if dt.size == 0 or not np.all(np.isfinite(dt)) or np.median(dt) <= 0:
+        raise CaptureError(f"{where}: no DataRate in the header and no usable Time column. "
+                           "Put the sampling rate in the header (DataRate).")
+    return float(1.0 / np.median(dt))
+
+
+def opensim_family(markerset: str) -> bool:
+    """True for marker sets whose TRC files follow OpenSim's Y-up convention."""
+    return markerset in _OPENSIM_FAMILY
+
+
+def format_trc(name: str, labels: list[str] | tuple[str, ...], positions_mm: np.ndarray, rate_hz: float,
+               first_frame: int = 1) -> str:
+    """The text of a TRC file (mm, tab-separated, empty cells where missing)."""
+    n_frames, n_markers = positions_mm.shape[:2]
+    lines = [
+        f"PathFileType\t4\t(X/Y/Z)\t{name}",
+        "\t".join(HEADER_KEYS),
+        "\t".join(str(v) for v in (f"{rate_hz:.10g}", f"{rate_hz:.10g}", n_frames, n_markers, "mm",
+                                   f"{rate_hz:.10g}", first_frame, n_frames)),
+        "\t".join(["Frame#", "Time"] + [c for lab in labels for c in (lab, "", "")]),
+        "\t".join(["", ""] + [f"{a}{i + 1}" for i in range(n_markers) for a in "XYZ"]),
+        "",
+    ]
+    values = positions_mm.reshape(n_frames, 3 * n_markers).tolist()
+    for f, row in enumerate(values):  # plain % formatting: faster here than numpy or pandas writers
+        lines.append("\t".join([str(first_frame + f), f"{f / rate_hz:.8g}",
+                                *["" if v != v else "%.6f" % v for v in row]]))  # v != v: NaN -> empty cell
+    return "\n".join(lines) + "\n"

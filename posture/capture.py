@@ -1,0 +1,290 @@
+"""Capture files (C3D, TRC, wide CSV) -> ``Capture``; ``Capture`` -> TRC / C3D.
+
+Units and axes are made the project's here and only here: metres, x forward, y left, z up.
+Everything the reader decides (units found or guessed, up axis, forward direction, labels cut,
+duplicates renamed, model outputs dropped, gaps filled) is recorded in ``Capture.notes`` and
+``Capture.metadata``; guesses and renamed duplicates are also warned about (``CaptureWarning``).
+"""
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from skeletons.errors import CaptureError, PostureError
+from skeletons.markers import match_markerset, model_output_labels, registry, strip_prefix
+
+from ._c3d import read_c3d_fields, write_c3d_file
+from ._c3d_guard import DEFAULT_TIMEOUT_S, run_guarded
+from ._c3d_header import check_c3d_header, read_points_direct
+from ._frames import describe_rotation, file_to_project
+from ._raw import RawCapture
+from ._trc import format_trc, is_trc_text, opensim_family, read_trc
+from ._units import resolve_units
+from ._wide_csv import read_wide_csv
+from .atomic import atomic_path, write_text
+from .gaps import fill_gaps
+from .types import Capture
+
+__all__ = ["CaptureWarning", "FORMATS", "read_capture", "write_trc", "write_c3d", "inspect_file", "INSPECT_COLUMNS"]
+
+#: extension -> format
+FORMATS = {".c3d": "c3d", ".trc": "trc", ".csv": "csv"}
+#: keys of one ``inspect_file`` row (``posture inspect --json`` prints these)
+INSPECT_COLUMNS = ("file", "format", "vendor", "rate_hz", "frames", "markers", "units", "up_axis",
+                   "missing_fraction", "markerset", "unmatched", "error")
+
+
+class CaptureWarning(UserWarning):
+    """A reader guessed something or renamed labels; the message says how to silence it."""
+
+
+def _content_kind(head: bytes) -> str:
+    if is_trc_text(head):
+        return "trc"
+    if len(head) >= 2 and 1 <= head[0] < 32 and head[1] == 0x50:
+        return "c3d"
+    return "text" if head and all(b in b"\t\r\n" or 32 <= b < 127 or b >= 128 for b in head[:512]) else "binary"
+
+
+def _format_of(path: Path) -> str:
+    """The file's format, checked against its content; a clear error for empty or renamed files."""
+    if not path.exists():
+        raise CaptureError(f"{path}: no such file. Check the path.")
+    if path.is_dir():
+        raise CaptureError(f"{path}: is a folder, not a capture file. Give a .c3d, .trc or .csv file "
+                           "('posture inspect' walks folders).")
+    if path.stat().st_size == 0:
+        raise CaptureError(f"{path.name}: the file is empty (0 bytes). Export it again from the capture software.")
+    with open(path, "rb") as f:
+        head = f.read(512)
+    kind = _content_kind(head)
+    fmt = FORMATS.get(path.suffix.lower())
+    if fmt is None:
+        hint = f" Its content is {kind.upper()}: rename it to {path.stem}.{kind}." if kind in ("trc", "c3d") else ""
+        raise CaptureError(f"{path.name}: extension {path.suffix or '(none)'!r} is not a capture format "
+                           f"(posture reads .c3d, .trc, .csv).{hint}")
+    expected = {"c3d": ("c3d",), "trc": ("trc",), "csv": ("text",)}[fmt]
+    if kind not in expected:
+        what = {"trc": "TRC text", "c3d": "C3D binary", "text": "text", "binary": "binary data"}[kind]
+        fix = f"Rename it to {path.stem}.{kind}." if kind in ("trc", "c3d") else "Check it is really a capture export."
+        raise CaptureError(f"{path.name}: the content is {what}, not {fmt.upper()}. {fix}")
+    return fmt
+
+
+def _read_c3d(path: Path, timeout_s: float) -> RawCapture:
+    header = check_c3d_header(path)
+    status, fields = run_guarded(read_c3d_fields, str(path), where=path, timeout_s=timeout_s)
+    if status != "ok":
+        raise CaptureError(f"{path.name}: not a readable C3D file ({fields}). Check it is a C3D file and "
+                           "export it again from the capture software.")
+    positions = fields["positions"]
+    notes: list[str] = []
+    n_points = positions.shape[1]
+    labels = list(fields["labels"][:n_points])
+    if len(fields["labels"]) > n_points:
+        notes.append(f"POINT:LABELS has {len(fields['labels'])} entries but POINT:USED is {fields['n_used']}; "
+                     f"cut to {n_points}")
+    labels += [f"unnamed_{i + 1}" for i in range(len(labels), n_points)]
+    declared = header["last_frame"] - header["first_frame"] + 1
+    if 0 < positions.shape[0] < declared and declared < 65535:  # 16-bit header frame fields saturate
+        raise CaptureError(f"{path.name}: truncated: the header declares {declared} frames but the file holds "
+                           f"{positions.shape[0]}. Export it again from the capture software.")
+    residuals = fields["residuals"]
+    if header["analog_per_frame"] > 0 and fields["analog_channels"] == 0 and header["processor"] == "Intel":
+        # ezc3d skips analog values it has no ANALOG parameters for, and so reads the frames shifted
+        positions, residuals = read_points_direct(path, header)
+        positions = positions[:, :n_points]
+        residuals = residuals[:, :n_points]
+        notes.append(f"the header declares {header['analog_per_frame']} analog values per frame that the ANALOG "
+                     "group does not describe; points read directly from the data block")
+    positions = np.where((residuals < 0)[..., None], np.nan, positions)
+    y_screen = (fields["y_screen"] or "").strip().lower()
+    up_hint = y_screen if len(y_screen) == 2 and y_screen[0] in "+-" and y_screen[1] in "xyz" else None
+    return RawCapture(
+        format="c3d", labels=labels, positions=positions, rate_hz=fields["rate_hz"], units=fields["units"] or None,
+        vendor=fields["vendor"], up_hint=up_hint, up_hint_source="POINT:Y_SCREEN", first_frame=fields["first_frame"],
+        notes=notes, extras={"model_outputs": fields["model_outputs"], "analog_channels": fields["analog_channels"],
+                             "analog_rate_hz": fields["analog_rate_hz"], "storage": header["processor"]
+                             + (" float" if header["float"] else " int16")},
+    )
+
+
+def _read_raw(path: Path, timeout_s: float) -> RawCapture:
+    fmt = _format_of(path)
+    if fmt == "c3d":
+        return _read_c3d(path, timeout_s)
+    if fmt == "trc":
+        return read_trc(path)
+    return read_wide_csv(path)
+
+
+def _unique(labels: list[str], where: str) -> tuple[list[str], list[str]]:
+    """Labels with ``Subject:`` prefixes stripped and duplicates renamed ``LASI_2``; and the notes."""
+    seen: dict[str, int] = {}
+    out, renamed = [], []
+    for i, raw in enumerate(labels):
+        name = strip_prefix(raw) or f"unnamed_{i + 1}"
+        if name in seen:
+            seen[name] += 1
+            new = f"{name}_{seen[name]}"
+            while new in seen:
+                seen[name] += 1
+                new = f"{name}_{seen[name]}"
+            renamed.append(f"{name}->{new}")
+            name = new
+        seen.setdefault(name, 1)
+        out.append(name)
+    notes = []
+    if renamed:
+        notes.append(f"duplicate labels renamed: {', '.join(renamed)}")
+        warnings.warn(f"{where}: {len(renamed)} duplicate marker labels renamed ({', '.join(renamed[:6])}"
+                      f"{', ...' if len(renamed) > 6 else ''}); check which is which with 'posture inspect'.",
+                      CaptureWarning, stacklevel=3)
+    return out, notes
+
+
+def _canonical(labels: list[str], markerset: str | None) -> tuple[list[str], str, list[str], list[str]]:
+    """Rename known labels to canonical names; the set matched, the unmatched labels and notes."""
+    try:
+        name, matched, unmatched = match_markerset(labels, markerset)
+    except PostureError as exc:
+        raise CaptureError(f"marker_set: {exc}") from None
+    out, taken, notes = [], set(labels) - set(matched), []
+    for label in labels:
+        canon = matched.get(label)
+        if canon is not None and canon != label and (canon in taken or canon in out):
+            notes.append(f"{label} also means {canon}, which another label already is; kept as {label}")
+            canon = None
+        out.append(canon or label)
+        taken.add(out[-1])
+    renamed = sum(1 for a, b in zip(labels, out) if a != b)
+    if renamed:
+        notes.insert(0, f"{renamed} labels renamed to canonical names ({name} set)")
+    return out, name, unmatched, notes
+
+
+def read_capture(path: str | os.PathLike, *, units: str | None = None, up_axis: str | None = None,
+                 fill_gap_frames: int = 0, marker_set: str | None = None,
+                 timeout_s: float = DEFAULT_TIMEOUT_S) -> Capture:
+    """Read a C3D, TRC or wide-CSV capture into metres and the project frame.
+
+    Parameters
+    ----------
+    path : the file (.c3d, .trc, .csv).
+    units : override the file's length unit ('mm', 'cm', 'm').
+    up_axis : override the up axis ('x', 'y', 'z', '-y', ...); the horizontal axes are then kept.
+    fill_gap_frames : fill interior gaps of at most this many frames with a cubic spline
+        (``Capture.filled`` flags them); longer gaps stay NaN.
+    marker_set : 'pig', 'helen_hayes', 'opensim_gait', 'opencap' or 'isb' to force the label set.
+    timeout_s : longest time a C3D may take to read (it is read in a guarded child process).
+
+    Returns
+    -------
+    Capture with ``metadata`` keys ``format``, ``vendor``, ``units_found``, ``units_used``, ``up_axis``,
+    ``axis_conversion`` (text) and ``rotation`` (3x3, project = R @ file), ``original_labels``,
+    ``markerset``, ``unmatched``, ``dropped`` (model outputs) and format extras.
+
+    Raises
+    ------
+    CaptureError
+        The file is missing, empty, truncated, corrupt, of an unsupported kind, or crashed the C3D library.
+    """
+    path = Path(path)
+    where = path.name
+    if not isinstance(fill_gap_frames, (int, np.integer)) or fill_gap_frames < 0:
+        raise CaptureError(f"{where}: fill_gap_frames={fill_gap_frames!r} must be a whole number of frames >= 0.")
+    raw = _read_raw(path, timeout_s)
+    notes = list(raw.notes)
+    positions = np.array(raw.positions, dtype=float)
+    zeros = (positions == 0).all(axis=2)
+    if zeros.any():
+        positions[zeros] = np.nan
+        notes.append(f"{int(zeros.sum())} samples at exactly (0, 0, 0) treated as missing")
+    drop_names = set(raw.extras.get("model_outputs", ())) | set(model_output_labels(raw.labels))
+    keep = [j for j, l in enumerate(raw.labels) if strip_prefix(l) not in drop_names and l not in drop_names]
+    dropped = [raw.labels[j] for j in range(len(raw.labels)) if j not in set(keep)]
+    if dropped:
+        notes.append(f"dropped {len(dropped)} model outputs stored as points (Plug-in Gait angles, forces, "
+                     "moments, powers, segment axes); listed in metadata['dropped']")
+    positions = positions[:, keep]
+    original = [raw.labels[j] for j in keep]
+    labels, dup_notes = _unique(original, where)
+    labels, markerset, unmatched, name_notes = _canonical(labels, marker_set)
+    notes += dup_notes + name_notes
+    scale, units_used, unit_notes = resolve_units(raw.units, positions, where, units)
+    if raw.units is None and units is None and positions.size:
+        warnings.warn(f"{where}: {unit_notes[0]}.", CaptureWarning, stacklevel=2)
+    notes += unit_notes
+    positions = positions * scale
+    segments = {m.name: m.segment for m in registry()}
+    up_hint, hint_source = raw.up_hint, raw.up_hint_source
+    if raw.format == "trc" and up_hint is None and opensim_family(markerset):
+        up_hint, hint_source = "+y", "the OpenSim TRC convention"
+    R, up_found, axis_notes, up_guessed = file_to_project(
+        positions, labels, [segments.get(l) for l in labels], where=where, up_axis=up_axis,
+        up_hint=up_hint, hint_source=hint_source)
+    if up_guessed:
+        warnings.warn(f"{where}: {axis_notes[0]}.", CaptureWarning, stacklevel=2)
+    notes += axis_notes
+    positions = positions @ R.T
+    positions, filled = fill_gaps(positions, int(fill_gap_frames))
+    if fill_gap_frames:
+        notes.append(f"filled {int(filled.sum())} samples in gaps of at most {fill_gap_frames} frames (cubic spline)")
+    metadata: dict[str, Any] = {
+        "format": raw.format, "vendor": raw.vendor, "units_found": raw.units, "units_used": units_used,
+        "up_axis": up_found, "axis_conversion": describe_rotation(R), "rotation": R.tolist(),
+        "original_labels": original, "markerset": markerset, "unmatched": unmatched, "dropped": dropped,
+        **{k: v for k, v in raw.extras.items() if k != "model_outputs"},
+    }
+    return Capture(labels=tuple(labels), positions_m=positions, rate_hz=raw.rate_hz, source=path, notes=tuple(notes),
+                   filled=filled, metadata=metadata, first_frame=max(int(raw.first_frame), 0))
+
+
+def write_trc(path: str | os.PathLike, capture: Capture) -> Path:
+    """Write ``capture`` as a TRC file (mm, project frame z up, empty cells where missing), atomically.
+
+    Read it back with ``read_capture(path, up_axis="z")`` to keep the axes exactly.
+    """
+    path = Path(path)
+    text = format_trc(path.name, capture.labels, capture.positions_m * 1000.0, capture.rate_hz,
+                      first_frame=capture.first_frame + 1)
+    return write_text(path, text)
+
+
+def write_c3d(path: str | os.PathLike, capture: Capture) -> Path:
+    """Write ``capture`` as a float C3D (mm, z up, residual -1 where missing), atomically."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        write_c3d_file(tmp, list(capture.labels), capture.positions_m * 1000.0, capture.rate_hz, capture.first_frame)
+    return path
+
+
+def inspect_file(path: str | os.PathLike, **read_options: Any) -> dict[str, Any]:
+    """One summary row for ``posture inspect``: keys ``INSPECT_COLUMNS`` plus ``notes`` and ``warnings``.
+
+    A file that cannot be read gives a row with ``error`` set (the one-line message) and the
+    other values None; nothing is raised for bad files.
+    """
+    row: dict[str, Any] = dict.fromkeys(INSPECT_COLUMNS)
+    row["file"] = str(path)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CaptureWarning)
+        try:
+            c = read_capture(path, **read_options)
+        except PostureError as exc:
+            row["error"] = str(exc)
+            row["format"] = FORMATS.get(Path(path).suffix.lower())
+            return row
+    md = c.metadata
+    row.update(
+        format=md["format"], vendor=md["vendor"], rate_hz=c.rate_hz, frames=c.n_frames, markers=c.n_markers,
+        units=md["units_found"] or f"{md['units_used']}?", up_axis=md["up_axis"],
+        missing_fraction=c.missing_fraction if c.n_markers else None, markerset=md["markerset"],
+        unmatched=list(md["unmatched"]), dropped=len(md["dropped"]), notes=list(c.notes),
+        warnings=[str(w.message) for w in caught if issubclass(w.category, CaptureWarning)],
+    )
+    return row

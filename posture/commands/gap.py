@@ -1,0 +1,80 @@
+"""``posture gap``: diagnose the sim-to-real gap, or prove the diagnosis on withheld effects.
+
+    posture gap vibration MEASURED.csv [--json] [--report DIR]
+    posture gap selftest [--domain vibration] [--seed S] [--n N] [--effect NAME ...] [--json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from posture.atomic import json_safe
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from posture.gap.vibration_domain import EFFECTS
+
+    sub = parser.add_subparsers(dest="gap_domain", metavar="DOMAIN", required=True)
+    v = sub.add_parser("vibration", help="5-DOF seated model vs a measured transmissibility CSV")
+    v.add_argument("measured", type=Path, help="long-form CSV: frequency_hz, magnitude[, phase_deg, output, "
+                   "condition, accel_rms_ms2, stature_m, mass_kg]")
+    v.add_argument("--json", action="store_true", help="print the diagnosis as JSON")
+    v.add_argument("--report", type=Path, metavar="DIR", help="write a Markdown report with plots to DIR")
+    v.add_argument("--seed", type=int, default=0, help="seed of the bootstrap over held-out parts")
+    s = sub.add_parser("selftest", help="inject a known effect (or none), hide it, score the diagnosis")
+    s.add_argument("--domain", choices=["vibration"], default="vibration")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--n", type=int, default=1, help="cases per effect (and null cases)")
+    s.add_argument("--effect", choices=tuple(EFFECTS), action="append",
+                   help="only this effect (repeatable); default: all")
+    s.add_argument("--json", action="store_true", help="print the cases and the score as JSON")
+
+
+def _print_diagnosis(d) -> None:
+    g, v = d.gap, d.verdict
+    print(f"gap ({g['metric']}): base train {g['base_train']:.4f}, held out {g['base_heldout']:.4f}, "
+          f"noise floor {g['noise_floor']:.4f}")
+    for w in d.where[:5]:
+        print(f"  where: {w['band_hz'][0]:g}-{w['band_hz'][1]:g} Hz {w['output']:<14} share {w['share']:.2f}")
+    for f in d.ranking:
+        print(f"  {f.effect:<12} held-out {f.heldout_error:.4f}  closure {f.closure:+.3f} "
+              f"[{f.closure_ci[0]:+.3f}, {f.closure_ci[1]:+.3f}]  AICc {f.criterion:.1f}")
+    if v["effect"]:
+        print(f"verdict: {v['effect']} (closure {v['closure']:.2f})")
+    elif not v["identifiable"]:
+        print("verdict: not identifiable from these outputs" +
+              (f"; measure {v['next_measurement']} next" if v["next_measurement"] else ""))
+    else:
+        print("verdict: no effect beats the refitted base model beyond the noise")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.gap_domain == "vibration":
+        from posture.gap.engine import diagnose
+        from posture.gap.vibration_domain import read_measurement, vibration_case
+
+        case = vibration_case(read_measurement(args.measured))
+        d = diagnose(case.problem, seed=args.seed)
+        if args.report:
+            from posture.gap.report import write_report
+
+            path = write_report(args.report, d, case, source=args.measured.name)
+            print(f"report: {path}", file=sys.stderr)
+        if args.json:
+            print(json.dumps(json_safe(d.to_json()), indent=2))
+        else:
+            _print_diagnosis(d)
+        return 0
+    from posture.gap.selftest import run_selftest, score
+
+    effects = tuple(args.effect) if args.effect else None
+    table = run_selftest(seed=args.seed, n=args.n, effects=effects)
+    summary = score(table)
+    if args.json:
+        print(json.dumps(json_safe({"cases": table.to_dict(orient="records"), "score": summary}), indent=2))
+    else:
+        print(table.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+        print(" ".join(f"{k}={v:.2f}" if isinstance(v, float) else f"{k}={v}" for k, v in summary.items()))
+    return 0

@@ -1,0 +1,83 @@
+"""``posture inspect FILE... [--json]``: one summary row per capture file.
+
+Folders are walked for .c3d, .trc and .csv files. A file that cannot be read keeps its row,
+with the error; each error is also one line on stderr, and the exit status is 2 if any failed.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from posture.atomic import json_safe
+from posture.capture import FORMATS, inspect_file
+
+#: columns of the text table: (header, row key, width)
+TABLE = (("format", "format", 6), ("vendor", "vendor", 22), ("rate_hz", "rate_hz", 8), ("frames", "frames", 7),
+         ("markers", "markers", 7), ("units", "units", 8), ("up", "up_axis", 3), ("missing", "missing_fraction", 7),
+         ("markerset", "markerset", 12))
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("files", nargs="+", type=Path, metavar="FILE", help="capture files or folders to walk")
+    parser.add_argument("--json", action="store_true", help="print a JSON list of objects instead of a table")
+    parser.add_argument("--units", default=None, help="override the files' length unit (mm, cm, m)")
+    parser.add_argument("--up-axis", default=None, help="override the files' up axis (x, y, z, -y, ...)")
+    parser.add_argument("--marker-set", default=None,
+                        help="force the marker set (pig, helen_hayes, opensim_gait, opencap, isb)")
+
+
+def expand(paths: list[Path]) -> list[Path]:
+    """Files as given, folders replaced by the capture files under them (sorted)."""
+    out: list[Path] = []
+    for p in paths:
+        if p.is_dir():
+            out += sorted(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in FORMATS)
+        else:
+            out.append(p)
+    return out
+
+
+def _cell(value: object) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+def format_table(rows: list[dict]) -> str:
+    """Fixed-width text table, one line per file; the unmatched markers or the error last."""
+    name_width = min(max([len(str(r["file"])) for r in rows] + [4]), 60)
+    head = f"{'file':<{name_width}} " + " ".join(f"{h:<{w}}" for h, _, w in TABLE) + " unmatched / error"
+    lines = [head]
+    for r in rows:
+        name = str(r["file"])
+        name = name if len(name) <= name_width else "..." + name[-(name_width - 3):]
+        if r["error"]:
+            lines.append(f"{name:<{name_width}} ERROR: {r['error']}")
+            continue
+        row = dict(r, missing_fraction=None if r["missing_fraction"] is None else f"{100 * r['missing_fraction']:.1f}%")
+        cells = " ".join(f"{_cell(row[k])[:w]:<{w}}" for _, k, w in TABLE)
+        unmatched = r["unmatched"] or []
+        tail = f"{len(unmatched)}: {', '.join(unmatched[:8])}{', ...' if len(unmatched) > 8 else ''}" if unmatched else "0"
+        lines.append(f"{name:<{name_width}} {cells} {tail}")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    files = expand(args.files)
+    if not files:
+        print("posture: no .c3d, .trc or .csv files found under the paths given. Check the paths.", file=sys.stderr)
+        return 2
+    options = {"units": args.units, "up_axis": args.up_axis, "marker_set": args.marker_set}
+    rows = [inspect_file(f, **options) for f in files]
+    if args.json:
+        print(json.dumps(json_safe(rows), indent=2))
+    else:
+        print(format_table(rows))
+    failed = [r for r in rows if r["error"]]
+    for r in failed:
+        print(f"posture: {r['error']}", file=sys.stderr)
+    return 2 if failed else 0

@@ -1,0 +1,45 @@
+"""``posture process CAPTURE --stature M --mass KG --sex female|male --out DIR``: one trial."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("capture", type=Path, help="capture file of the trial (C3D or TRC)")
+    parser.add_argument("--stature", type=float, required=True, metavar="M", help="stature, m (e.g. 1.75)")
+    parser.add_argument("--mass", type=float, required=True, metavar="KG", help="body mass, kg")
+    parser.add_argument("--sex", required=True, help="female or male")
+    parser.add_argument("--name", default=None, help="subject name (default: the capture's stem)")
+    parser.add_argument("--static", type=Path, help="static trial of the subject, to personalise the skeleton")
+    parser.add_argument("--grf", type=Path, help="measured ground reaction forces (OpenSim GRF .mot)")
+    parser.add_argument("--cutoff-hz", type=float, default=6.0,
+                        help="low-pass cut-off of the joint coordinates before inverse dynamics (default 6 Hz)")
+    parser.add_argument("--wheel", action="store_true", help="the hands hold a steering wheel")
+    parser.add_argument("--out", type=Path, required=True, help="results folder of the trial")
+
+
+def run(args: argparse.Namespace) -> int:
+    from skeletons.types import Subject
+
+    subject = Subject(args.stature, args.mass, args.sex, name=args.name or args.capture.stem)  # fail fast
+    from posture.process import process_trial
+
+    s = process_trial(args.capture, subject, static=args.static, grf=args.grf, out_dir=args.out,
+                      cutoff_hz=args.cutoff_hz, wheel=args.wheel)
+    med = s["angles_seated_median_deg"]
+    shown = ", ".join(f"{k} {med[k]:.1f}" for k in ("trunk_inclination", "trunk_thigh_l", "knee_l", "knee_r")
+                      if med.get(k) is not None)
+    l5s1 = s["torques_seated_median_nm"].get("torque_l5s1_nm")
+    print(f"{s['trial']}: {s['frames']} frames, {s['seated_frames']} seated; marker RMS {s['marker_rms_m'] * 100:.2f} cm, "
+          f"max {s['marker_max_m'] * 100:.2f} cm")
+    if shown:
+        print(f"seated median angles (deg): {shown}")
+    index = s["comfort"].get("discomfort_index")
+    if l5s1 is not None:
+        print(f"seated median L5/S1 moment {l5s1:.1f} N m" + ("" if index is None else f"; discomfort index {index:.3f}"))
+    for w in s["warnings"]:
+        print(f"warning: {w}")
+    print(f"results: {Path(args.out)}/ (summary.json, angles.csv, torques.csv, contacts.csv, residuals.csv, "
+          "coordinates.mot, comfort.csv, q.npy, markers.npz)")
+    return 0

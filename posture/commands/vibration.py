@@ -1,0 +1,198 @@
+"""``posture vibration evaluate|stht|fit``: ISO 2631-1 evaluation and the 5-DOF seated model."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+#: keys of every per-axis and combined block of ``evaluate --json``
+EVALUATE_KEYS = ("rms_ms2", "vdv_ms175", "mtvv_ms2", "crest_factor", "comfort")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="vibration_command", metavar="ACTION", required=True)
+
+    e = sub.add_parser("evaluate", help="ISO 2631-1 weighted r.m.s., VDV, MTVV, crest factor, comfort of a CSV")
+    e.add_argument("accel", type=Path, metavar="ACCEL.csv", help="time_s and one or more of x_ms2, y_ms2, z_ms2")
+    e.add_argument("--weighting", help="weighting of the evaluated axes (default Wd for x, y and Wk for z)")
+    e.add_argument("--axis", choices=("x", "y", "z"), help="evaluate this axis only (default: every axis in the file)")
+    e.add_argument("--context", choices=("comfort", "health"), default="comfort",
+                   help="k factors of the combined value: comfort 1/1/1, health 1.4/1.4/1")
+    e.add_argument("--running", choices=("linear", "exponential"), default="linear",
+                   help="running r.m.s. for MTVV: ISO 2631-1 Eq. 2 (linear) or Eq. 3 (exponential), tau = 1 s")
+    e.add_argument("--exposure-h", type=float, metavar="H", help="daily exposure (h): also print A(8)")
+    e.add_argument("--json", action="store_true", help="print JSON")
+    e.set_defaults(_action=_evaluate)
+
+    s = sub.add_parser("stht", help="transfer functions and resonances of the 5-DOF model of a body")
+    _body_arguments(s, required=True)
+    s.add_argument("--fmin", type=float, default=0.5, metavar="HZ", help="lowest frequency, Hz")
+    s.add_argument("--fmax", type=float, default=20.0, metavar="HZ", help="highest frequency, Hz")
+    s.add_argument("--points", type=int, default=60, help="number of log-spaced frequencies")
+    s.add_argument("--quantity", choices=("acceleration", "velocity", "displacement"), default="acceleration",
+                   help="response per unit seat acceleration (acceleration = transmissibility)")
+    out = s.add_mutually_exclusive_group()
+    out.add_argument("--json", action="store_true", help="print JSON")
+    out.add_argument("--csv", action="store_true", help="print the curves as CSV")
+    s.add_argument("--plot", type=Path, metavar="FILE", help="write a PNG of magnitude and phase")
+    s.set_defaults(_action=_stht)
+
+    f = sub.add_parser("fit", help="identify k and c from a measured transmissibility CSV")
+    f.add_argument("measured", type=Path, metavar="MEASURED.csv",
+                   help="frequency_hz, magnitude [, phase_deg, output, condition, accel_rms_ms2]")
+    _body_arguments(f, required=False)
+    f.add_argument("--starts", type=int, default=8, help="number of optimiser starts")
+    f.add_argument("--seed", type=int, default=0, help="seed of the extra starts")
+    f.add_argument("--json", action="store_true", help="print JSON (parameters, uncertainty, residuals, curves)")
+    f.add_argument("--plot", type=Path, metavar="FILE", help="write a PNG of measured and fitted curves")
+    f.set_defaults(_action=_fit)
+
+
+def _body_arguments(p: argparse.ArgumentParser, *, required: bool) -> None:
+    p.add_argument("--stature", type=float, required=required, metavar="M", help="stature, m")
+    p.add_argument("--mass", type=float, required=required, metavar="KG", help="body mass, kg")
+    p.add_argument("--sex", default="male", help="female or male (default male)")
+
+
+def run(args: argparse.Namespace) -> int:
+    return int(args._action(args) or 0)
+
+
+def _print_json(obj) -> None:
+    from posture.atomic import json_safe
+
+    json.dump(json_safe(obj), sys.stdout, indent=2)
+    sys.stdout.write("\n")
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from posture.vibration import iso2631
+
+    signals, fs = iso2631.read_accel_csv(args.accel)
+    if args.axis is not None:
+        if args.axis not in signals:
+            from skeletons.errors import VibrationError
+
+            raise VibrationError(f"{args.accel}: no {args.axis}_ms2 column (has {', '.join(signals)}). Pick --axis {'/'.join(signals)}.")
+        signals = {args.axis: signals[args.axis]}
+    weightings = {ax: args.weighting for ax in signals} if args.weighting else None
+    if args.weighting and args.weighting not in iso2631.WEIGHTINGS:
+        from skeletons.errors import VibrationError
+
+        raise VibrationError(f"--weighting {args.weighting}: unknown. Use one of {', '.join(iso2631.WEIGHTINGS)}.")
+    results = iso2631.evaluate_axes(signals, fs, weightings=weightings, context=args.context, method=args.running)
+    used = {**iso2631.AXIS_WEIGHTING, **(weightings or {})}
+    blocks = {name: dict(zip(EVALUATE_KEYS, r)) | ({"weighting": used[name]} if name in used else {})
+              for name, r in results.items()}
+    out = {"file": str(args.accel), "fs_hz": fs, "duration_s": len(next(iter(signals.values()))) / fs,
+           "context": args.context, "k": iso2631.k_factors(args.context), **blocks}
+    if args.exposure_h is not None:
+        out["daily_exposure"] = iso2631.daily_exposure(
+            {ax: results[ax].aw_ms2 for ax in signals}, args.exposure_h * 3600.0,
+            vdv_by_axis={ax: results[ax].vdv_ms175 for ax in signals}, measured_s=out["duration_s"])
+    if args.json:
+        _print_json(out)
+        return 0
+    print(f"{args.accel}: {out['duration_s']:.1f} s at {fs:g} Hz, {args.context} k factors")
+    print(f"{'axis':<9}{'W':<4}{'rms_ms2':>9}{'vdv_ms175':>11}{'mtvv_ms2':>10}{'crest':>7}  comfort")
+    for name, b in blocks.items():
+        print(f"{name:<9}{b.get('weighting', ''):<4}{b['rms_ms2']:>9.4f}{b['vdv_ms175']:>11.4f}"
+              f"{b['mtvv_ms2']:>10.4f}{b['crest_factor']:>7.2f}  {b['comfort']}")
+    if "daily_exposure" in out:
+        d = out["daily_exposure"]
+        print(f"A(8) = {d['a8_ms2']:.3f} m/s^2 ({d['governing_axis']} axis); action value exceeded: "
+              f"{d['above_action_value']}, limit value exceeded: {d['above_limit_value']}")
+    return 0
+
+
+def _model(args: argparse.Namespace):
+    from posture.vibration import FiveDOF
+
+    if args.stature is None and args.mass is None:
+        return FiveDOF.default()
+    if args.stature is None or args.mass is None:
+        from skeletons.errors import VibrationError
+
+        raise VibrationError("--stature and --mass go together. Give both, or neither for the default adult.")
+    return FiveDOF.for_subject(args.stature, args.mass, args.sex)
+
+
+def _stht(args: argparse.Namespace) -> int:
+    import numpy as np
+    import pandas as pd
+
+    from skeletons.errors import VibrationError
+
+    if not 0 < args.fmin < args.fmax or args.points < 2:
+        raise VibrationError(f"--fmin {args.fmin} --fmax {args.fmax} --points {args.points}: need 0 < fmin < fmax, points >= 2.")
+    model = _model(args)
+    f = np.geomspace(args.fmin, args.fmax, args.points)
+    H = model.frequency_response(f, args.quantity)
+    apm = model.apparent_mass(f)
+    res = model.resonances(min(args.fmin, 0.5), max(args.fmax, 30.0))
+    table = pd.DataFrame({"frequency_hz": f})
+    for i, m in enumerate(model.mass_names):
+        table[f"{m}_mag"] = np.abs(H[:, i])
+        table[f"{m}_phase_deg"] = np.rad2deg(np.unwrap(np.angle(H[:, i])))
+    table["apparent_mass_kg"] = np.abs(apm)
+    table["apparent_mass_phase_deg"] = np.rad2deg(np.angle(apm))
+    if args.plot is not None:
+        from posture.vibration.plots import plot_transmissibility
+
+        plot_transmissibility(args.plot, model, fmin_hz=args.fmin, fmax_hz=args.fmax)
+    if args.csv:
+        table.to_csv(sys.stdout, index=False, float_format="%.6g")
+        return 0
+    out = {"model": model.name, "quantity": args.quantity, "masses_kg": dict(model.masses),
+           "params": dict(model.params),
+           "resonances": {m: {"freq_hz": fr, "peak": pk} for m, (fr, pk) in res.items()},
+           "curves": table.to_dict(orient="list")}
+    if args.json:
+        _print_json(out)
+        return 0
+    print(f"{model.name}: masses " + ", ".join(f"{m} {v:.1f} kg" for m, v in model.masses.items()))
+    print("resonances (|body/seat acceleration| peak):")
+    for m, (fr, pk) in res.items():
+        print(f"  {m:<12} {fr:6.2f} Hz  peak {pk:5.2f}")
+    if args.plot is not None:
+        print(f"plot: {args.plot}")
+    return 0
+
+
+def _fit(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from posture.vibration import identify
+    from skeletons.errors import VibrationError
+
+    try:
+        measured = pd.read_csv(args.measured)
+    except (OSError, ValueError) as exc:
+        raise VibrationError(f"{args.measured}: cannot read as CSV ({exc}). Give frequency_hz and magnitude columns.") from exc
+    if "condition" not in measured.columns and "accel_rms_ms2" in measured.columns:
+        measured["condition"] = measured["accel_rms_ms2"].map(lambda v: f"{v:g} m/s2")
+    model = _model(args)
+    try:
+        result = identify(model, measured, n_starts=args.starts, seed=args.seed)
+    except VibrationError as exc:
+        raise VibrationError(f"{args.measured}: {exc}") from exc
+    if args.plot is not None:
+        from posture.vibration.plots import plot_transmissibility
+
+        f = measured["frequency_hz"]
+        plot_transmissibility(args.plot, result.model, fmin_hz=float(f.min()), fmax_hz=float(f.max()),
+                              measured=result.curves, title=f"{args.measured.name}: measured vs fitted")
+    if args.json:
+        _print_json({"file": str(args.measured), "model": model.name, **result.summary(),
+                     "curves": result.curves.to_dict(orient="records")})
+        return 0
+    print(f"{args.measured}: {len(result.curves)} points, outputs {', '.join(dict.fromkeys(result.curves['output']))}; "
+          f"rms residual {result.rms_residual:.4f} (best of {len(result.start_costs)} starts)")
+    for p, v in result.params.items():
+        flag = "  at bound" if p in result.at_bound else ""
+        print(f"  {p:<4} {v:12.6g} +- {result.std[p]:.3g}{flag}")
+    print(result.residuals.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    if args.plot is not None:
+        print(f"plot: {args.plot}")
+    return 0

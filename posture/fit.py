@@ -1,0 +1,413 @@
+"""Inverse kinematics: fit a skeleton to marker trajectories, frame by frame.
+
+Each frame solves the weighted least-squares problem of OpenSim's IK,
+``min_q sum_i w_i |x_i - x_i(q)|^2 + sum_held p^2 (q_j - q0_j)^2``, by damped Gauss-Newton
+with Pinocchio's analytic joint Jacobians, warm-started from the previous frame and clamped to
+the joint limits. The point Jacobian of every marker comes from one
+``computeJointJacobians`` call: the world-frame spatial columns ``(v_k, w_k)`` give
+``v_k + w_k x p_i`` for each marker ``i`` the degree of freedom ``k`` supports, computed for all
+markers at once (no per-marker Python loop).
+
+Markers the skeleton does not carry (clusters, regression joint centres, unknown labels) are
+registered: the first frames are fitted with the landmark markers, each extra marker's
+constant position in its segment frame is taken as the median over those frames (segment from
+the marker registry, otherwise the segment on which the marker moves least), and the whole
+trial is fitted again with every marker.
+
+Degrees of freedom the markers cannot determine (null space of the stacked marker Jacobian,
+e.g. the neck without head markers or the wrists without hand markers) are held near the
+neutral seated posture by a weak prior and reported in ``Motion.held_joints``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg.lapack import dposv
+
+from skeletons.errors import FitError
+from skeletons.skeleton import Skeleton
+from skeletons.anthropometry import SEGMENTS
+
+from .types import Capture, Motion
+
+__all__ = ["fit", "fit_frames", "MarkerSet", "marker_set", "held_coordinates", "register_markers",
+           "registry_segments", "segment_joints", "skeleton_placements"]
+
+#: default weight of the neutral-posture prior on held coordinates, m of marker error per rad
+PRIOR_WEIGHT = 0.02
+#: robust losses: scale of the residual (m) beyond which a marker is down-weighted
+ROBUST_SCALE_M = {"huber": 0.02, "cauchy": 0.03}
+#: frames fitted with landmarks only to register the extra markers
+REGISTRATION_FRAMES = 20
+#: an extra marker moving more than this (std, m) on its best segment is not used
+REGISTRATION_MAX_STD_M = 0.03
+#: relative singular value below which a direction of the marker Jacobian is unobservable
+NULL_TOLERANCE = 1e-6
+#: a frame has converged when the last step moved no marker by more than this, m
+TOLERANCE_M = 1e-3
+#: a joint is held when an unobservable direction has more than this fraction of its energy in it
+HELD_FRACTION = 0.75
+#: prior on observed coordinates, as a fraction of prior_weight: resolves near-null
+#: directions (how lumbar and thorax share a trunk flexion) without biasing what markers see
+REGULARISATION = 0.1
+
+
+@dataclass(frozen=True, eq=False)
+class MarkerSet:
+    """Markers of one fit as arrays: body joint, position in that joint's frame, DOF support."""
+
+    labels: tuple[str, ...]
+    joint: np.ndarray  # (M,) int, parent joint id of each marker
+    offset: np.ndarray  # (M, 3) m, in the parent joint's frame
+    support: np.ndarray  # (M, 1, nv) float 0/1: does DOF k move marker i
+    bodies: np.ndarray  # (B,) unique joint ids
+    body_index: np.ndarray  # (M,) index into bodies
+
+    @property
+    def bodies_list(self) -> list[int]:
+        return self._bodies_list
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_bodies_list", [int(b) for b in self.bodies])
+
+
+def marker_set(skeleton: Skeleton, placements: Mapping[str, tuple[int, np.ndarray]]) -> MarkerSet:
+    """Arrays for markers given as ``label -> (parent joint id, (3,) offset m)``."""
+    model = skeleton.model
+    labels = tuple(placements)
+    joint = np.array([placements[l][0] for l in labels], int)
+    offset = np.array([placements[l][1] for l in labels], float).reshape(-1, 3)
+    support = np.zeros((len(labels), 1, model.nv))
+    for i, j in enumerate(joint):
+        for s in model.supports[int(j)]:
+            if s > 0:
+                jm = model.joints[s]
+                support[i, 0, jm.idx_v: jm.idx_v + jm.nv] = 1.0
+    bodies, body_index = np.unique(joint, return_inverse=True)
+    return MarkerSet(labels, joint, offset, support, bodies, body_index)
+
+
+def skeleton_placements(skeleton: Skeleton, labels) -> dict[str, tuple[int, np.ndarray]]:
+    out = {}
+    for label in labels:
+        frame = skeleton.model.frames[skeleton.marker_frames[label]]
+        out[label] = (int(frame.parentJoint), np.array(frame.placement.translation))
+    return out
+
+
+def _positions_and_jacobian(model, data, q, ms: MarkerSet, with_jacobian: bool = True):
+    """World marker positions (M, 3) and point Jacobians (M, 3, nv) at ``q``."""
+    if with_jacobian:
+        pin.computeJointJacobians(model, data, q)
+    else:
+        pin.forwardKinematics(model, data, q)
+    oMi = data.oMi
+    H = np.array([oMi[b].homogeneous for b in ms.bodies_list])[ms.body_index]
+    P = np.einsum("mij,mj->mi", H[:, :3, :3], ms.offset) + H[:, :3, 3]
+    if not with_jacobian:
+        return P, None
+    J6 = data.J
+    # point velocity v + w x p = v - [p]x w, for all markers in one batched product
+    S = np.zeros((P.shape[0], 3, 3))
+    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -P[:, 2], P[:, 1], -P[:, 0]
+    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = P[:, 2], -P[:, 1], P[:, 0]
+    J = (J6[:3] - S @ J6[3:]) * ms.support
+    return P, J
+
+
+def _robust_weights(r: np.ndarray, loss: str | None) -> np.ndarray:
+    if loss is None:
+        return np.ones_like(r)
+    c = ROBUST_SCALE_M[loss]
+    if loss == "huber":
+        return np.minimum(1.0, c / np.maximum(r, 1e-12))
+    return 1.0 / (1.0 + (r / c) ** 2)
+
+
+@dataclass
+class _Solver:
+    """Per-call workspace: one Data, limits, prior; the model itself is never changed."""
+
+    skeleton: Skeleton
+    ms: MarkerSet
+    prior_diag: np.ndarray  # (nv,) prior weight^2 per DOF (0 where observed)
+    loss: str | None
+    max_iter: int
+    tol_m: float = TOLERANCE_M
+
+    def __post_init__(self) -> None:
+        model = self.skeleton.model
+        self.model = model
+        self.data = model.createData()
+        self.lo = model.lowerPositionLimit[7:]
+        self.hi = model.upperPositionLimit[7:]
+        self.q0 = self.skeleton.neutral_q()
+
+    def solve(self, q: np.ndarray, X: np.ndarray, present: np.ndarray, *, damping: float = 1e-6,
+              max_iter: int | None = None, decay: float = 1.0) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Fit one frame from ``q``: X (M, 3) targets, present (M,) bool. Returns q, residuals (M,) m, converged.
+
+        The residuals are those of the last linearisation (the final step moves markers < ``tol_m``).
+        """
+        model, nv = self.model, self.model.nv
+        wm = present.astype(float)
+        Xf = np.where(present[:, None], X, 0.0)
+        prior = self.prior_diag
+        converged = False
+        lam = damping
+        for _ in range(max_iter or self.max_iter):
+            P, J = _positions_and_jacobian(model, self.data, q, self.ms)
+            E = (Xf - P) * wm[:, None]
+            w = wm if self.loss is None else wm * _robust_weights(np.sqrt((E * E).sum(axis=1)), self.loss)
+            Jf = J.reshape(-1, nv)
+            JwT = (J * w[:, None, None]).reshape(-1, nv).T
+            A = JwT @ Jf
+            b = JwT @ E.reshape(-1) - prior * pin.difference(model, self.q0, q)
+            d = A.diagonal().copy()
+            A.flat[:: nv + 1] = d * (1.0 + lam) + prior + lam
+            c, dq, info = dposv(A, b)
+            if info != 0:  # not positive definite (no marker at all): least squares instead
+                dq = np.linalg.lstsq(A, b, rcond=None)[0]
+            q = pin.integrate(model, q, dq)
+            np.clip(q[7:], self.lo, self.hi, out=q[7:])
+            lam *= decay
+            # converged when the step moves no marker by more than tol_m (1 mm): Gauss-Newton's
+            # next step would be far below the marker noise. Tested in q-space instead, a split
+            # between two joints the markers barely see (lumbar vs thorax) converges slowly.
+            if np.abs(Jf @ dq).max() < self.tol_m:
+                converged = True
+                break
+        r = np.sqrt(((X - P) ** 2).sum(axis=1))
+        return q, r, converged
+
+    def initial(self, X: np.ndarray, present: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """First frame: from the neutral seated and the standing posture, pelvis placed on the markers."""
+        best = None
+        standing = pin.neutral(self.model)
+        for start in (self.q0.copy(), standing):
+            P, _ = _positions_and_jacobian(self.model, self.data, start, self.ms, with_jacobian=False)
+            start[:3] += np.nanmean(X[present] - P[present], axis=0)
+            q, r, ok = self.solve(start, X, present, damping=1e-1, max_iter=150, decay=0.7)
+            cost = np.nanmean(r**2)
+            if best is None or cost < best[0]:
+                best = (cost, q, r, ok)
+        return best[1], best[2], best[3]
+
+
+def _null_space(skeleton: Skeleton, ms: MarkerSet, q: np.ndarray, present: np.ndarray) -> np.ndarray:
+    """(K, nv) orthonormal directions the present markers do not see at ``q`` (free flyer excluded)."""
+    model = skeleton.model
+    _, J = _positions_and_jacobian(model, model.createData(), q, ms)
+    J = J[present].reshape(-1, model.nv)[:, 6:]
+    norms = np.linalg.norm(J, axis=0)
+    Jn = J / np.where(norms > 1e-9, norms, 1.0)
+    Jn[:, norms <= 1e-9] = 0.0
+    _, s, vt = np.linalg.svd(Jn, full_matrices=True)
+    s_full = np.zeros(vt.shape[0])
+    s_full[: s.size] = s
+    null = vt[s_full < NULL_TOLERANCE * max(s_full.max(), 1e-12)]
+    return np.hstack([np.zeros((null.shape[0], 6)), null])
+
+
+def held_coordinates(skeleton: Skeleton, ms: MarkerSet, q: np.ndarray, present: np.ndarray) -> tuple[np.ndarray, tuple[str, ...]]:
+    """Unobservable coordinates at ``q``: (nv,) bool of DOFs in the null space, and the held joints.
+
+    A joint is held when some unobservable direction lies mostly (> HELD_FRACTION of its energy) in that
+    joint's coordinates (a head without markers, a hand without markers). A direction shared by
+    several joints (axial rotation of a straight lumbar and thorax) is only regularised.
+    """
+    null = _null_space(skeleton, ms, q, present)
+    in_null = (np.abs(null) > 1e-3).any(axis=0) if null.size else np.zeros(skeleton.model.nv, bool)
+    held = []
+    for joint, vidx in _joint_v_indices(skeleton).items():
+        # largest energy of any null-space direction inside this joint (basis-independent)
+        if null.size and np.linalg.norm(null[:, vidx], 2) ** 2 > HELD_FRACTION:
+            held.append(joint)
+    return in_null, tuple(held)
+
+
+def _joint_v_indices(skeleton: Skeleton) -> dict[str, list[int]]:
+    model = skeleton.model
+    by_q = {model.joints[j].idx_q: model.joints[j].idx_v for j in range(2, model.njoints)}
+    return {joint: [by_q[i] for i in qidx] for joint, qidx in skeleton.joints.items()}
+
+
+def fit_frames(skeleton: Skeleton, ms: MarkerSet, X: np.ndarray, *, robust: str | None = None,
+               prior_weight: float = PRIOR_WEIGHT, max_iter: int = 10, held: np.ndarray | None = None,
+               q_start: np.ndarray | None = None):
+    """Fit (T, M, 3) targets with the markers ``ms``.
+
+    Returns q (T, nq), residuals (T, M) m, converged (T,), and ``held_coordinates``' result.
+    """
+    model = skeleton.model
+    present = ~np.isnan(X).any(axis=2)
+    prior = np.zeros(model.nv)
+    solver = _Solver(skeleton, ms, prior, robust, max_iter)
+    T = X.shape[0]
+    Q = np.empty((T, model.nq))
+    R = np.full(X.shape[:2], np.nan)
+    conv = np.zeros(T, bool)
+    enough = present.sum(axis=1) >= 3
+    if not enough.any():
+        raise FitError(f"{skeleton.name}: no frame has 3 or more of the skeleton's markers. Check the marker labels.")
+    first = int(np.argmax(enough))
+    if q_start is None:
+        q, _, _ = solver.initial(X[first], present[first])
+    else:
+        q = q_start.copy()
+    if held is None:
+        held = held_coordinates(skeleton, ms, q, present.mean(axis=0) >= 0.5)
+    in_null, _ = held
+    prior[:] = np.where(in_null, prior_weight**2, (REGULARISATION * prior_weight) ** 2)
+    prior[:6] = 0.0
+    if in_null.any():
+        q, _, _ = solver.solve(q, X[first], present[first], damping=1e-2, max_iter=60, decay=0.7)
+    previous = q
+    for t in range(T):
+        if enough[t]:
+            # warm start: constant-velocity prediction from the two previous frames
+            guess = pin.integrate(model, q, pin.difference(model, previous, q))
+            np.clip(guess[7:], solver.lo, solver.hi, out=guess[7:])
+            previous = q
+            q, R[t], conv[t] = solver.solve(guess, X[t], present[t])
+        else:
+            R[t] = solver.residuals(q, X[t], present[t])
+        Q[t] = q
+    return Q, R, conv, held
+
+
+def segment_joints(skeleton: Skeleton) -> dict[str, int]:
+    model = skeleton.model
+    return {seg: int(model.frames[model.getFrameId(seg)].parentJoint) for seg in SEGMENTS}
+
+
+def registry_segments(labels) -> dict[str, str]:
+    """Segment of each label per the marker registry (``thigh_l``...), where it says."""
+    from skeletons import markers as registry
+
+    by_name = {m.name: m for m in registry.registry()}
+    out = {}
+    for label in labels:
+        name = label if label in by_name else registry.canonical_name(label)
+        m = by_name.get(name) if name else None
+        if m is not None:
+            seg = m.segment if m.side == "none" else f"{m.segment}_{m.side}"
+            if seg in SEGMENTS:
+                out[label] = seg
+    return out
+
+
+def register_markers(skeleton: Skeleton, q: np.ndarray, X: np.ndarray, labels, segments: Mapping[str, str]):
+    """Constant offsets of extra markers on their segment from fitted frames.
+
+    q (F, nq), X (F, E, 3). Returns ``{label: (segment, (3,) offset m, std m)}`` for every
+    marker that stays within ``REGISTRATION_MAX_STD_M`` of one position on its segment.
+    """
+    model, data = skeleton.model, skeleton.model.createData()
+    seg_joint = segment_joints(skeleton)
+    R = np.empty((len(q), len(SEGMENTS), 3, 3))
+    t = np.empty((len(q), len(SEGMENTS), 3))
+    for f, qf in enumerate(q):
+        pin.forwardKinematics(model, data, qf)
+        for s, seg in enumerate(SEGMENTS):
+            R[f, s], t[f, s] = data.oMi[seg_joint[seg]].rotation, data.oMi[seg_joint[seg]].translation
+    # local[f, s, e] = R^T (x - t)
+    local = np.einsum("fsji,fsej->fsei", R, X[:, None, :, :] - t[:, :, None, :])
+    out = {}
+    for e, label in enumerate(labels):
+        ok = ~np.isnan(X[:, e]).any(axis=1)
+        if ok.sum() < 3:
+            continue
+        loc = local[ok][:, :, e]  # (F', S, 3)
+        std = np.sqrt(np.nanvar(loc, axis=0).sum(axis=1))
+        if label in segments:
+            s = SEGMENTS.index(segments[label])
+        else:
+            s = int(np.argmin(std))
+        if std[s] <= REGISTRATION_MAX_STD_M:
+            out[label] = (SEGMENTS[s], np.median(loc[:, s], axis=0), float(std[s]))
+    return out
+
+
+def _loss(robust: bool | str) -> str | None:
+    if robust is False or robust is None:
+        return None
+    loss = "cauchy" if robust is True else str(robust)
+    if loss not in ROBUST_SCALE_M:
+        raise FitError(f"fit: robust={robust!r} is unknown. Use False, True, 'huber' or 'cauchy'.")
+    return loss
+
+
+def fit(capture: Capture, skeleton: Skeleton, *, robust: bool | str = False, prior_weight: float = PRIOR_WEIGHT,
+        max_iter: int = 10) -> Motion:
+    """Fit ``skeleton`` to every frame of ``capture``.
+
+    Parameters
+    ----------
+    capture : Capture
+        Marker trajectories (m, lab frame); labels canonical where the marker set was recognised.
+    skeleton : Skeleton
+    robust : bool or {"huber", "cauchy"}
+        Down-weight markers with large residuals (IRLS); True means Cauchy.
+    prior_weight : float
+        Weight of the neutral-posture prior on unobservable coordinates (m per rad).
+    max_iter : int
+        Gauss-Newton iterations per frame (warm-started frames converge in 2-4).
+
+    Returns
+    -------
+    Motion
+        q (T, nq), residuals_m (T, M) for every marker used, held_joints, converged, notes.
+
+    Raises
+    ------
+    FitError
+        Fewer than 3 of the capture's markers are on the skeleton, or no frame has 3 markers.
+    """
+    where = str(capture.source) if capture.source else "capture"
+    loss = _loss(robust)
+    has_data = ~capture.missing.all(axis=0)
+    known = [l for l, ok in zip(capture.labels, has_data) if ok and l in skeleton.marker_frames]
+    extra = [l for l, ok in zip(capture.labels, has_data) if ok and l not in skeleton.marker_frames]
+    if len(known) < 3:
+        raise FitError(
+            f"{where}: only {len(known)} of {capture.n_markers} markers are on skeleton '{skeleton.name}' "
+            f"({', '.join(known) or 'none'}). Check the labels with 'posture inspect' or pick the marker set."
+        )
+    notes = []
+    X_all = capture.positions_m
+    idx = {l: i for i, l in enumerate(capture.labels)}
+    placements = skeleton_placements(skeleton, known)
+    ms = marker_set(skeleton, placements)
+    Xk = X_all[:, [idx[l] for l in known]]
+    if extra:
+        frames = _registration_frames(Xk)
+        qr, _, _, _ = fit_frames(skeleton, ms, Xk[frames], robust=loss, prior_weight=prior_weight, max_iter=30)
+        reg = register_markers(skeleton, qr, X_all[frames][:, [idx[l] for l in extra]], extra, registry_segments(extra))
+        seg_joint = segment_joints(skeleton)
+        for label, (seg, off, std) in reg.items():
+            placements[label] = (seg_joint[seg], off)
+        dropped = [l for l in extra if l not in reg]
+        notes.append(f"registered {len(reg)} extra markers on their segments from {len(frames)} frames")
+        if dropped:
+            notes.append(f"not used (no rigid segment found): {', '.join(dropped)}")
+        ms = marker_set(skeleton, placements)
+    labels = ms.labels
+    X = X_all[:, [idx[l] for l in labels]]
+    Q, R, conv, held = fit_frames(skeleton, ms, X, robust=loss, prior_weight=prior_weight, max_iter=max_iter)
+    held_joints = held[1]
+    if held_joints:
+        notes.append(f"held near the neutral posture (markers cannot determine them): {', '.join(held_joints)}")
+    return Motion(time_s=capture.time_s, q=Q, marker_labels=labels, residuals_m=R, held_joints=held_joints,
+                  converged=conv, notes=tuple(notes))
+
+
+def _registration_frames(X: np.ndarray) -> np.ndarray:
+    """Up to REGISTRATION_FRAMES frames from the first 2 s-ish of the trial with most markers present."""
+    present = (~np.isnan(X).any(axis=2)).sum(axis=1)
+    head = np.arange(min(len(X), 10 * REGISTRATION_FRAMES))
+    good = head[present[head] >= present[head].max() - 1]
+    return good[np.linspace(0, len(good) - 1, min(REGISTRATION_FRAMES, len(good))).astype(int)]

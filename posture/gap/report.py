@@ -1,0 +1,121 @@
+"""``--report DIR``: a Markdown report of a gap diagnosis with its plots (PNG, matplotlib).
+
+Files: ``report.md``, ``curves.png`` (measured vs refitted base vs best augmented model, per
+output), ``residual_map.png`` (share of the gap per band and output), ``ranking.png`` (held-out
+error of every model against the noise floor), ``diagnosis.json``.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from posture.atomic import atomic_path, write_json, write_text  # noqa: E402
+
+from .engine import BASE, DISCREPANCY, Diagnosis  # noqa: E402
+from .vibration_domain import VibrationCase  # noqa: E402
+
+
+def _save(fig, path: Path) -> None:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
+    plt.close(fig)
+
+
+def _best_named(diagnosis: Diagnosis) -> str | None:
+    named = [f.effect for f in diagnosis.ranking if f.effect not in (BASE, DISCREPANCY)]
+    return diagnosis.verdict["effect"] or (named[0] if named else None)
+
+
+def plot_curves(case: VibrationCase, diagnosis: Diagnosis, path: Path) -> None:
+    """Measured magnitude (points) vs refitted base and best candidate (lines), per output and condition."""
+    outputs = case.problem.labels["measured"]
+    best = _best_named(diagnosis)
+    dense = np.geomspace(case.freq_hz[0], case.freq_hz[-1], 200)
+    fig, axes = plt.subplots(1, len(outputs), figsize=(4.2 * len(outputs), 3.4), squeeze=False)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for ax, out in zip(axes[0], outputs):
+        for c, cond in enumerate(case.conditions):
+            colour = colours[c % len(colours)]
+            rows = case.rows[(case.rows["output"] == out) & (case.rows["condition"] == cond)]
+            ax.plot(rows["frequency_hz"], np.exp(rows["log_mag"]), "o", ms=3, color=colour, label=f"measured {cond}")
+            ax.plot(dense, np.abs(case.curves(BASE, diagnosis.fits[BASE], c, dense)[out]), "--", color=colour,
+                    label="base refit" if c == 0 else None)
+            if best:
+                ax.plot(dense, np.abs(case.curves(best, diagnosis.fits[best], c, dense)[out]), "-", color=colour,
+                        label=f"base + {best}" if c == 0 else None)
+        ax.set_xscale("log")
+        ax.set_xlabel("frequency (Hz)")
+        ax.set_ylabel("kg" if out == "apparent_mass" else "transmissibility")
+        ax.set_title(out)
+    axes[0][0].legend(fontsize=7)
+    _save(fig, path)
+
+
+def plot_residual_map(diagnosis: Diagnosis, path: Path) -> None:
+    """Share of the closable gap by frequency band (rows) and output (columns)."""
+    bands = sorted({tuple(w["band_hz"]) for w in diagnosis.where})
+    outputs = sorted({w["output"] for w in diagnosis.where})
+    grid = np.zeros((max(len(bands), 1), max(len(outputs), 1)))
+    for w in diagnosis.where:
+        grid[bands.index(tuple(w["band_hz"])), outputs.index(w["output"])] = w["share"]
+    fig, ax = plt.subplots(figsize=(1.6 + 1.3 * len(outputs), 1.2 + 0.5 * len(bands)))
+    im = ax.imshow(grid, cmap="magma_r", aspect="auto", vmin=0)
+    ax.set_xticks(range(len(outputs)), outputs, rotation=30, ha="right")
+    ax.set_yticks(range(len(bands)), [f"{lo:g}-{hi:g} Hz" for lo, hi in bands])
+    fig.colorbar(im, ax=ax, label="share of the gap")
+    ax.set_title("where the refitted base model misses (held out)")
+    _save(fig, path)
+
+
+def plot_ranking(diagnosis: Diagnosis, path: Path) -> None:
+    """Held-out error of every model, best first, with the noise floor."""
+    names = [f.effect for f in diagnosis.ranking]
+    errors = [f.heldout_error for f in diagnosis.ranking]
+    fig, ax = plt.subplots(figsize=(6, 0.4 * len(names) + 1.2))
+    ax.barh(names[::-1], errors[::-1], color="#4c72b0")
+    ax.axvline(diagnosis.gap["noise_floor"], color="k", ls=":", label="noise floor")
+    ax.set_xlabel(f"held-out error ({diagnosis.gap['metric']})")
+    ax.legend()
+    _save(fig, path)
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
+    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
+
+
+def write_report(out_dir: str | Path, diagnosis: Diagnosis, case: VibrationCase, *, source: str = "") -> Path:
+    """Write the report folder; returns the path of ``report.md``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    plot_curves(case, diagnosis, out / "curves.png")
+    plot_residual_map(diagnosis, out / "residual_map.png")
+    plot_ranking(diagnosis, out / "ranking.png")
+    write_json(out / "diagnosis.json", diagnosis.to_json())
+    g, v = diagnosis.gap, diagnosis.verdict
+    verdict = (f"**{v['effect']}** closes {100 * v['closure']:.0f} % of the held-out gap." if v["effect"] else
+               "No candidate effect is named." + (f" The data cannot separate the leading models; measure "
+                                                   f"**{v['next_measurement']}** next." if not v["identifiable"]
+                                                   and v["next_measurement"] else ""))
+    text = "\n\n".join([
+        f"# Sim-to-real gap: {diagnosis.domain}" + (f" ({source})" if source else ""),
+        f"Verdict: {verdict}",
+        "## Gap\n\n" + _table(["metric", "base (train)", "base (held out)", "noise floor"],
+                              [[g["metric"], f"{g['base_train']:.4f}", f"{g['base_heldout']:.4f}",
+                                f"{g['noise_floor']:.4f}"]]),
+        "## Where\n\n![residual map](residual_map.png)\n\n" + _table(
+            ["band (Hz)", "output", "share"],
+            [[f"{w['band_hz'][0]:g}-{w['band_hz'][1]:g}", w["output"], f"{w['share']:.2f}"] for w in diagnosis.where[:10]]),
+        "## Which\n\n![ranking](ranking.png)\n\n" + _table(
+            ["effect", "held-out error", "closure", "closure 95 % CI", "AICc"],
+            [[f.effect, f"{f.heldout_error:.4f}", f"{f.closure:.3f}", f"{f.closure_ci[0]:.3f} to {f.closure_ci[1]:.3f}",
+              f"{f.criterion:.1f}"] for f in diagnosis.ranking]),
+        "## Curves\n\n![curves](curves.png)",
+        "## Notes\n\n" + "\n".join(f"- {n}" for n in case.notes),
+    ]) + "\n"
+    return write_text(out / "report.md", text)

@@ -1,0 +1,463 @@
+"""The vibration domain of the gap diagnosis: the 5-DOF seated model against measured transfer functions.
+
+Measurement: a long-form CSV, one row per frequency and output (``MEASUREMENT_COLUMNS``). The base
+model is the DESIGN.md topology (head, torso, lower torso, two legs; Kelvin-Voigt links neck,
+spine, hips, feet and seat) written as data: degrees of freedom with their masses and links with a
+gain per node, so each candidate effect is the same machinery with other links:
+
+- ``softening``: spine, hip and seat stiffness fall with excitation magnitude, ``(a / a_ref)^-alpha``;
+- ``backrest``: a torso-backrest link to the vibrating seat frame;
+- ``viscera``: an abdominal mass taken from the lower torso on its own spring (a second resonance);
+- ``cushion``: a compliant cushion with its own mass between seat pan and lower torso;
+- ``head_pitch``: a rotational head degree of freedom coupled to the neck through an eccentricity;
+- ``hands_wheel``: arm mass taken from the torso and held by the steering wheel.
+
+Rows of the diagnosis are log magnitudes (and phases when measured), averaged over repeats.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Mapping
+
+import numpy as np
+import pandas as pd
+
+from skeletons.errors import GapError
+
+from .engine import BASE, Candidate, Problem
+
+#: outputs of a measurement (seat-to-body transmissibilities and the seat apparent mass)
+OUTPUTS = ("head_z", "torso_z", "lower_torso_z", "leg_l_z", "leg_r_z", "head_x", "apparent_mass")
+MEASUREMENT_COLUMNS = ("frequency_hz", "magnitude", "phase_deg", "output", "condition", "accel_rms_ms2",
+                       "stature_m", "mass_kg")
+BODY = ("head", "torso", "lower_torso", "leg_l", "leg_r")
+#: body-mass fractions carried by each lumped mass (head-neck, thorax with arms, abdomen-pelvis, thigh+shank)
+MASS_FRACTIONS = {"head": 0.07, "torso": 0.36, "lower_torso": 0.27, "leg_l": 0.12, "leg_r": 0.12}
+#: nominal links for a 75 kg body (k N/m, c N s/m): resonances near 4-5 Hz (upper body) and 12-15 Hz (legs)
+NOMINAL_LINKS = {"neck": (60e3, 400.0), "spine": (100e3, 2000.0), "hip": (50e3, 900.0),
+                 "foot": (20e3, 500.0), "seat": (45e3, 1800.0)}
+NOMINAL_MASS_KG = 75.0
+DEFAULT_MASS_KG = 75.0
+LINK_TOPOLOGY = {"neck": [("head", "torso")], "spine": [("torso", "lower_torso")],
+                 "hip": [("lower_torso", "leg_l"), ("lower_torso", "leg_r")],
+                 "foot": [("leg_l", "base"), ("leg_r", "base")], "seat": [("lower_torso", "base")]}
+SOFTENING_LINKS = ("spine", "hip", "seat")
+REFIT_FACTOR = 4.0  # the refit may scale each k and c by 1/4 ... 4
+HEAD_GYRATION_M = 0.08  # head radius of gyration about the neck pivot (pitch candidate)
+HEAD_X_ARM_M = 0.10  # height of the head accelerometer above the pitch pivot
+SHOULDER_HZ, SHOULDER_ZETA = 6.0, 0.3  # arms on the shoulders (hands_wheel candidate)
+TINY = 1e-3  # floor added to magnitudes before the log (a model may predict exactly 0 cross-axis)
+#: smallest transmissibility a next measurement could resolve (judging unmeasured outputs)
+DETECTION_FLOOR = 0.05
+N_FREQUENCY_BLOCKS = 4
+DISCREPANCY_CENTRES = 6
+DISCREPANCY_SCALE = 0.3  # prior sd of the discrepancy weights (log magnitude)
+
+
+def body_masses(mass_kg: float) -> dict[str, float]:
+    """Lumped masses (kg) of the 5-DOF model for a body of ``mass_kg``."""
+    return {k: f * mass_kg for k, f in MASS_FRACTIONS.items()}
+
+
+#: the base links as data: (element, node a, node b); deformation = z_a - z_b, node "base" = seat/floor
+BASE_LINKS = (("neck", "head", "torso"), ("spine", "torso", "lower_torso"), ("hip", "lower_torso", "leg_l"),
+              ("hip", "lower_torso", "leg_r"), ("foot", "leg_l", "base"), ("foot", "leg_r", "base"),
+              ("seat", "lower_torso", "base"))
+ELEMENTS = tuple(NOMINAL_LINKS)
+_ELEMENT_OF_LINK = np.array([ELEMENTS.index(e) for e, _, _ in BASE_LINKS])
+_NECK, _SEAT = 0, len(BASE_LINKS) - 1
+_HEAD, _TORSO, _LOWER = BODY.index("head"), BODY.index("torso"), BODY.index("lower_torso")
+
+
+@dataclass(frozen=True, eq=False)
+class Structure:
+    """Topology of a lumped model as data: degrees of freedom and links with a gain per node.
+
+    A link's deformation is ``gains[link] @ [z_base, q...]``; ``seat`` marks the links whose force
+    the seat pan carries (apparent mass). Base links come first, in ``BASE_LINKS`` order.
+    """
+
+    dofs: tuple[str, ...]
+    gains: np.ndarray  # (L, 1 + n)
+    seat: np.ndarray  # (L,) bool
+
+
+def structure(extra_dofs: tuple[str, ...] = (), extra_links: tuple[tuple[str, str | None, bool], ...] = (),
+              seat_to: str = "base") -> Structure:
+    """The base topology plus extra degrees of freedom and links (node b None: a link to nothing,
+    e.g. a rotational spring); ``seat_to`` re-attaches the seat link (to a cushion)."""
+    dofs = BODY + tuple(extra_dofs)
+    index = {"base": 0} | {d: i + 1 for i, d in enumerate(dofs)}
+    links = [(a, seat_to if e == "seat" else b, e == "seat" and seat_to == "base") for e, a, b in BASE_LINKS]
+    links += list(extra_links)
+    gains = np.zeros((len(links), len(dofs) + 1))
+    for j, (a, b, _) in enumerate(links):
+        gains[j, index[a]] += 1.0
+        if b is not None:
+            gains[j, index[b]] -= 1.0
+    return Structure(dofs, gains, np.array([lk[2] for lk in links]))
+
+
+def respond(st: Structure, k: np.ndarray, c: np.ndarray, inertia: np.ndarray, freq_hz: np.ndarray,
+            gains: np.ndarray | None = None) -> np.ndarray:
+    """Responses (B, outputs, F) of B parameter sets of one structure to unit seat motion.
+
+    ``k``, ``c``: (B, L) link stiffness (N/m) and damping (N s/m); ``inertia``: (B, n) kg (kg m^2 for
+    rotations); ``gains``: (B, L, 1 + n) when the gains vary with the parameters. Outputs follow
+    ``OUTPUTS``: accelerations over seat acceleration, head_x from the pitch degree of freedom, and
+    the seat apparent mass (kg).
+    """
+    g = np.broadcast_to(st.gains, (len(k),) + st.gains.shape) if gains is None else gains
+    n, w = len(st.dofs), 2 * np.pi * np.asarray(freq_hz, float)
+    kk = np.einsum("bl,bli,blj->bij", k, g, g)
+    cc = np.einsum("bl,bli,blj->bij", c, g, g)
+    z = kk[:, None] + 1j * w[None, :, None, None] * cc[:, None]
+    diag = np.arange(1, n + 1)
+    z[:, :, diag, diag] -= (w ** 2)[None, :, None] * inertia[:, None, :]
+    q = np.linalg.solve(z[:, :, 1:, 1:], -z[:, :, 1:, :1])[..., 0]  # (B, F, n)
+    q_full = np.concatenate([np.ones(q.shape[:2] + (1,)), q], axis=2)
+    deform = np.einsum("bfi,bli->bfl", q_full, g[:, st.seat])
+    am = ((k[:, None, st.seat] + 1j * w[None, :, None] * c[:, None, st.seat]) * deform).sum(axis=2) / w ** 2
+    out = np.zeros((len(k), len(OUTPUTS), len(w)), complex)
+    for i, d in enumerate(BODY):
+        out[:, OUTPUTS.index(f"{d}_z")] = q[:, :, i]
+    if "head_pitch" in st.dofs:
+        out[:, OUTPUTS.index("head_x")] = HEAD_X_ARM_M * q[:, :, st.dofs.index("head_pitch")]
+    out[:, OUTPUTS.index("apparent_mass")] = am
+    return out
+
+
+# --- candidate augmentations: (k, c, m) of the base (B, 7), (B, 7), (B, 5) and the effect's parameters
+# p (B, q) -> (k, c, inertia, gains or None) of the augmented structure ------------------------------
+
+def _kelvin(m: np.ndarray, f_hz: np.ndarray, zeta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    k = m * (2 * np.pi * f_hz) ** 2
+    return k, 2 * zeta * np.sqrt(k * m)
+
+
+def _softening(k, c, m, p, ratio):
+    soft = np.isin(_ELEMENT_OF_LINK, [ELEMENTS.index(e) for e in SOFTENING_LINKS])
+    return k * np.where(soft, ratio ** -p[:, :1], 1.0), c, m, None
+
+
+def _backrest(k, c, m, p, ratio):
+    return np.c_[k, 10 ** p[:, 0]], np.c_[c, 10 ** p[:, 1]], m, None
+
+
+def _viscera(k, c, m, p, ratio):
+    mv = p[:, 0] * m[:, _LOWER]
+    m = m.copy()
+    m[:, _LOWER] -= mv
+    kv, cv = _kelvin(mv, p[:, 1], p[:, 2])
+    return np.c_[k, kv], np.c_[c, cv], np.c_[m, mv], None
+
+
+def _cushion(k, c, m, p, ratio):
+    return np.c_[k, 10 ** p[:, 1]], np.c_[c, 10 ** p[:, 2]], np.c_[m, p[:, 0]], None
+
+
+def _head_pitch(k, c, m, p, ratio):
+    j = m[:, _HEAD] * HEAD_GYRATION_M ** 2
+    kp, cp = _kelvin(j, p[:, 0], p[:, 2])
+    gains = np.repeat(STRUCTURES["head_pitch"].gains[None], len(p), axis=0)
+    gains[:, _NECK, -1] = -p[:, 1]  # neck stretch = z_head - z_torso - e * theta
+    return np.c_[k, kp], np.c_[c, cp], np.c_[m, j], gains
+
+
+def _hands_wheel(k, c, m, p, ratio):
+    ma = p[:, 0] * m[:, _TORSO]
+    m = m.copy()
+    m[:, _TORSO] -= ma
+    ks, cs = _kelvin(ma, np.full(len(p), SHOULDER_HZ), np.full(len(p), SHOULDER_ZETA))
+    return np.c_[k, ks, 10 ** p[:, 1]], np.c_[c, cs, 10 ** p[:, 2]], np.c_[m, ma], None
+
+
+STRUCTURES = {
+    BASE: structure(), "softening": structure(),
+    "backrest": structure(extra_links=(("torso", "base", False),)),
+    "viscera": structure(("viscera",), (("viscera", "lower_torso", False),)),
+    "cushion": structure(("cushion",), (("cushion", "base", True),), seat_to="cushion"),
+    "head_pitch": structure(("head_pitch",), (("head_pitch", None, False),)),
+    "hands_wheel": structure(("arms",), (("arms", "torso", False), ("arms", "base", False))),
+}
+
+
+#: name -> (builder, parameter names, x0, lower, upper, further starts)
+EFFECTS: dict[str, tuple[Callable, tuple[str, ...], list, list, list, list]] = {
+    "softening": (_softening, ("softening_exponent",), [0.0], [0.0], [1.0], []),
+    "backrest": (_backrest, ("log10_k_backrest_n_per_m", "log10_c_backrest_ns_per_m"),
+                 [2.5, 1.5], [1.0, 0.5], [5.5, 4.0], [[4.3, 2.8]]),
+    "viscera": (_viscera, ("viscera_fraction", "viscera_hz", "viscera_zeta"),
+                [0.03, 9.0, 0.3], [0.01, 4.0, 0.05], [0.6, 18.0, 0.8], [[0.25, 6.5, 0.3], [0.25, 12.0, 0.3]]),
+    "cushion": (_cushion, ("cushion_kg", "log10_k_cushion_n_per_m", "log10_c_cushion_ns_per_m"),
+                [0.3, 6.3, 2.5], [0.05, 4.0, 1.5], [12.0, 6.5, 4.0], [[4.0, 5.0, 3.0]]),
+    "head_pitch": (_head_pitch, ("pitch_hz", "pitch_eccentricity_m", "pitch_zeta"),
+                   [3.0, 0.002, 0.3], [0.8, 0.0, 0.05], [12.0, 0.12, 0.9], [[2.5, 0.04, 0.3], [6.0, 0.04, 0.3]]),
+    "hands_wheel": (_hands_wheel, ("arm_fraction", "log10_k_wheel_n_per_m", "log10_c_wheel_ns_per_m"),
+                    [0.03, 2.5, 1.5], [0.01, 1.0, 0.5], [0.35, 5.5, 4.0], [[0.15, 4.0, 2.5]]),
+}
+BASE_PARAMS = tuple(f"log_{q}_{n}" for q in ("k", "c") for n in NOMINAL_LINKS)
+
+
+# --- measurement --------------------------------------------------------------------------------
+
+def read_measurement(path: str | Path) -> pd.DataFrame:
+    """Read and check a long-form transmissibility CSV; fill the optional columns.
+
+    Raises
+    ------
+    GapError
+        The file is missing or unreadable, a required column is absent, or a value is invalid.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise GapError(f"{path}: no such file. Give the measured transmissibility CSV.")
+    try:
+        table = pd.read_csv(path, comment="#")
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise GapError(f"{path}: not a readable CSV ({exc}). Export the measurement as comma-separated text.") from exc
+    return check_measurement(table, where=str(path))
+
+
+def check_measurement(table: pd.DataFrame, *, where: str = "measurement") -> pd.DataFrame:
+    """Validate a measurement table and fill the optional columns with their defaults."""
+    missing = [c for c in ("frequency_hz", "magnitude") if c not in table.columns]
+    if missing:
+        raise GapError(f"{where}: missing column(s) {', '.join(missing)}; found {', '.join(map(str, table.columns))}. "
+                       "The CSV needs frequency_hz and magnitude (long form, one row per frequency and output).")
+    t = table.copy()
+    if "output" not in t:
+        t["output"] = "head_z"
+    t["output"] = t["output"].astype(str).str.strip()
+    unknown = sorted(set(t["output"]) - set(OUTPUTS))
+    if unknown:
+        raise GapError(f"{where}: unknown output(s) {', '.join(unknown)}. Use one of {', '.join(OUTPUTS)}.")
+    for col in ("frequency_hz", "magnitude"):
+        v = pd.to_numeric(t[col], errors="coerce")
+        bad = ~np.isfinite(v) | (v <= 0)
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            raise GapError(f"{where} row {row + 2}: {col}={t[col].iloc[row]!r} is not a positive number. "
+                           f"Remove the row or fix the value.")
+        t[col] = v.astype(float)
+    if "phase_deg" in t:
+        t["phase_deg"] = pd.to_numeric(t["phase_deg"], errors="coerce")
+    for col, default in (("condition", "all"), ("accel_rms_ms2", np.nan)):
+        if col not in t:
+            t[col] = default
+    t["condition"] = t["condition"].astype(str)
+    t["accel_rms_ms2"] = pd.to_numeric(t["accel_rms_ms2"], errors="coerce")
+    if "mass_kg" in t:
+        mass = pd.to_numeric(t["mass_kg"], errors="coerce").dropna().unique()
+        if len(mass) > 1:
+            raise GapError(f"{where}: several mass_kg values ({', '.join(map(str, mass))}); "
+                           "the diagnosis is per subject. Split the file by subject.")
+        if len(mass) == 1 and not 30 <= mass[0] <= 250:
+            raise GapError(f"{where}: mass_kg={mass[0]} is outside 30-250 kg. Mass is in kilograms.")
+    return t
+
+
+def _noise_sd(values: pd.Series, keys: list[str], t: pd.DataFrame) -> tuple[np.ndarray, str]:
+    """Per-group mean and its sd: pooled repeat spread, else the roughness of each curve."""
+    groups = t.groupby(keys, sort=True)[values.name]
+    n = groups.count()
+    if (n >= 2).any():
+        var = groups.var(ddof=1)[n >= 2]
+        pooled = math.sqrt(float(np.average(var, weights=n[n >= 2] - 1)))
+        return np.maximum(pooled, 1e-4) / np.sqrt(n.to_numpy()), "repeats"
+    mean = groups.mean().reset_index()
+    d2 = mean.groupby(keys[:-1], sort=True)[values.name].transform(lambda s: s.diff().diff())
+    rough = math.sqrt(float(np.nanmean(d2 ** 2)) / 6) if np.isfinite(d2).any() else 0.02
+    return np.full(len(mean), max(rough, 1e-4)), "curve roughness (no repeats)"
+
+
+def summarise(table: pd.DataFrame) -> tuple[pd.DataFrame, str]:
+    """Average repeats: one row per condition, output and frequency with ``log_mag``, ``log_mag_sd``
+    and, when phase was measured, ``phase_rad``, ``phase_sd``; and where the noise came from."""
+    t = table.copy()
+    t["log_mag"] = np.log(t["magnitude"] + TINY)
+    keys = ["condition", "output", "frequency_hz"]
+    out = t.groupby(keys, sort=True).agg(log_mag=("log_mag", "mean"), accel_rms_ms2=("accel_rms_ms2", "first"))
+    out = out.reset_index()
+    out["log_mag_sd"], noise = _noise_sd(t["log_mag"], keys, t)
+    if "phase_deg" in t and t["phase_deg"].notna().any():
+        t["phase_rad"] = np.deg2rad(t["phase_deg"])
+        ph = t.dropna(subset=["phase_rad"])
+        # circular mean, so repeats near +-180 deg do not cancel
+        mean = ph.groupby(keys, sort=True)["phase_rad"].apply(lambda s: float(np.angle(np.exp(1j * s).mean())))
+        sd, _ = _noise_sd(ph["phase_rad"], keys, ph)
+        phase = pd.DataFrame({"phase_rad": mean.to_numpy(), "phase_sd": sd}, index=mean.index)
+        out = out.merge(phase.reset_index(), on=keys, how="left")
+    return out, noise
+
+
+# --- the domain -----------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class VibrationCase:
+    """A measurement made ready for the engine, with the models it compares."""
+
+    rows: pd.DataFrame  # summarise() output, one row per condition/output/frequency
+    freq_hz: np.ndarray  # (F,) union grid
+    conditions: tuple[str, ...]
+    accel_ratio: np.ndarray  # (C,) a_rms / geometric mean, 1 when unknown
+    masses: Mapping[str, float]
+    problem: Problem
+    notes: tuple[str, ...]
+
+    def responses(self, name: str, xs: np.ndarray, condition: int = 0,
+                  freq_hz: np.ndarray | None = None) -> np.ndarray:
+        """Responses (B, outputs, F) of model ``name`` (``base_refit`` or an effect), parameter rows xs (B, P)."""
+        xs = np.atleast_2d(xs)
+        nb = len(ELEMENTS)
+        scale = self.body_mass_kg / NOMINAL_MASS_KG
+        k_nom = np.array([NOMINAL_LINKS[e][0] for e in ELEMENTS])[_ELEMENT_OF_LINK] * scale
+        c_nom = np.array([NOMINAL_LINKS[e][1] for e in ELEMENTS])[_ELEMENT_OF_LINK] * scale
+        k = k_nom * np.exp(xs[:, :nb][:, _ELEMENT_OF_LINK])
+        c = c_nom * np.exp(xs[:, nb:2 * nb][:, _ELEMENT_OF_LINK])
+        m = np.repeat(np.array([[self.masses[d] for d in BODY]]), len(xs), axis=0)
+        gains = None
+        if name != BASE:
+            k, c, m, gains = EFFECTS[name][0](k, c, m, xs[:, 2 * nb:], self.accel_ratio[condition])
+        return respond(STRUCTURES[name], k, c, m, self.freq_hz if freq_hz is None else freq_hz, gains)
+
+    @property
+    def body_mass_kg(self) -> float:
+        return float(sum(self.masses.values())) / sum(MASS_FRACTIONS.values())
+
+    def curves(self, name: str, x: np.ndarray, condition: int = 0,
+               freq_hz: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Complex response of every output, on ``freq_hz`` (default: the measured grid)."""
+        r = self.responses(name, x, condition, freq_hz)[0]
+        return {o: r[i] for i, o in enumerate(OUTPUTS)}
+
+    def response_array(self, name: str, xs: np.ndarray) -> np.ndarray:
+        """Responses (B, conditions, outputs, F) of model ``name`` for parameter rows ``xs`` (B, P)."""
+        if name == "softening":
+            return np.stack([self.responses(name, xs, c) for c in range(len(self.conditions))], axis=1)
+        return np.repeat(self.responses(name, xs)[:, None], len(self.conditions), axis=1)
+
+
+def _single(batched: Callable[[np.ndarray], np.ndarray]) -> Callable[[np.ndarray], np.ndarray]:
+    return lambda x: batched(np.asarray(x)[None])[0]
+
+
+def _rows_index(rows: pd.DataFrame, freq: np.ndarray, conditions: tuple[str, ...]) -> tuple[np.ndarray, ...]:
+    ci = np.array([conditions.index(c) for c in rows["condition"]])
+    oi = np.array([OUTPUTS.index(o) for o in rows["output"]])
+    fi = np.searchsorted(freq, rows["frequency_hz"].to_numpy())
+    return ci, oi, fi
+
+
+def vibration_case(table: pd.DataFrame, *, effects: tuple[str, ...] | None = None) -> VibrationCase:
+    """Build the engine problem for a checked measurement table (see :func:`check_measurement`)."""
+    rows, noise = summarise(table)
+    notes = [f"noise floor from {noise}"]
+    freq = np.unique(rows["frequency_hz"].to_numpy())
+    conditions = tuple(sorted(rows["condition"].unique()))
+    accel = rows.groupby("condition")["accel_rms_ms2"].first().reindex(list(conditions)).to_numpy(float)
+    if np.all(np.isfinite(accel)) and len(np.unique(accel)) > 1:
+        ratio = accel / math.exp(float(np.mean(np.log(accel))))
+    else:
+        ratio = np.ones(len(conditions))
+    mass = pd.to_numeric(table["mass_kg"], errors="coerce").dropna() if "mass_kg" in table else pd.Series([], dtype=float)
+    if mass.empty:
+        notes.append(f"no mass_kg column: assumed {DEFAULT_MASS_KG:.0f} kg")
+    masses = body_masses(float(mass.iloc[0]) if len(mass) else DEFAULT_MASS_KG)
+    ci, oi, fi = _rows_index(rows, freq, conditions)
+    has_phase = "phase_rad" in rows and rows["phase_rad"].notna().any()
+    phase_rows = np.flatnonzero(rows["phase_rad"].notna().to_numpy()) if has_phase else np.array([], int)
+
+    if effects is None:
+        effects = tuple(e for e in EFFECTS if e != "softening" or len(np.unique(ratio)) > 1)
+        if "softening" not in effects:
+            notes.append("one excitation magnitude: softening is not testable and was left out")
+    measured = tuple(o for o in OUTPUTS if o in set(rows["output"]))
+
+    # held-out parts: one condition each, else blocks of frequency
+    if len(conditions) >= 2:
+        part_rows = ci
+        notes.append(f"held out: one condition at a time ({len(conditions)})")
+    else:
+        part_rows = np.minimum(fi * N_FREQUENCY_BLOCKS // len(freq), N_FREQUENCY_BLOCKS - 1)
+        notes.append(f"held out: {N_FREQUENCY_BLOCKS} frequency blocks")
+    edges = 2.0 ** np.arange(math.floor(math.log2(freq[0])), math.ceil(math.log2(freq[-1])) + 1)
+    if len(edges) < 2:
+        edges = np.array([freq[0], freq[-1] * 1.0001])
+    band = np.clip(np.searchsorted(edges, rows["frequency_hz"].to_numpy(), side="right") - 1, 0, len(edges) - 2)
+    places, place_of = [], {}
+    place_rows = []
+    for b, o in zip(band, rows["output"]):
+        key = (int(b), o)
+        if key not in place_of:
+            place_of[key] = len(places)
+            places.append({"band_hz": [float(edges[b]), float(edges[b + 1])], "output": o})
+        place_rows.append(place_of[key])
+    place_rows = np.array(place_rows)
+
+    # rows of the problem: log magnitudes, then phases
+    log_mag = rows["log_mag"].to_numpy()
+    sigma = rows["log_mag_sd"].to_numpy()
+    phase = rows["phase_rad"].to_numpy()[phase_rows] if has_phase else np.array([])
+    sigma_all = np.concatenate([sigma, rows["phase_sd"].to_numpy()[phase_rows] if has_phase else []])
+
+    centres = np.linspace(math.log(freq[0]), math.log(freq[-1]), DISCREPANCY_CENTRES)
+    width = (centres[1] - centres[0]) if DISCREPANCY_CENTRES > 1 else 1.0
+    bump = np.exp(-0.5 * ((np.log(rows["frequency_hz"].to_numpy())[:, None] - centres) / width) ** 2)
+    channel = oi.copy()
+    n_ch = len(OUTPUTS)
+    basis_mag = np.zeros((len(rows), 2 * n_ch * DISCREPANCY_CENTRES))
+    for j in range(len(rows)):
+        basis_mag[j, channel[j] * DISCREPANCY_CENTRES:(channel[j] + 1) * DISCREPANCY_CENTRES] = bump[j]
+    basis_ph = np.zeros((len(phase_rows), basis_mag.shape[1]))
+    for r, j in enumerate(phase_rows):
+        s = (n_ch + channel[j]) * DISCREPANCY_CENTRES
+        basis_ph[r, s:s + DISCREPANCY_CENTRES] = bump[j]
+    basis = np.vstack([basis_mag, basis_ph])
+    basis = basis[:, np.abs(basis).sum(axis=0) > 0]
+
+    case_box: dict[str, VibrationCase] = {}
+
+    def residuals_for(name: str) -> Callable[[np.ndarray], np.ndarray]:
+        def residuals(xs: np.ndarray) -> np.ndarray:
+            t = case_box["case"].response_array(name, np.atleast_2d(xs))[:, ci, oi, fi]
+            r_mag = np.log(np.abs(t) + TINY) - log_mag
+            if not has_phase:
+                return r_mag
+            r_ph = np.angle(t[:, phase_rows] * np.exp(-1j * phase))
+            return np.concatenate([r_mag, r_ph], axis=1)
+        return residuals
+
+    unmeasured = tuple(o for o in OUTPUTS if o not in measured)
+
+    def predict_for(name: str) -> Callable[[np.ndarray], dict[str, np.ndarray]]:
+        def predict(x: np.ndarray) -> dict[str, np.ndarray]:
+            out = case_box["case"].curves(name, x, 0)
+            return {o: np.log(np.abs(out[o]) + DETECTION_FLOOR) for o in unmeasured}
+        return predict
+
+    nb = 2 * len(NOMINAL_LINKS)
+    lim = math.log(REFIT_FACTOR)
+    base = Candidate(BASE, BASE_PARAMS, np.zeros(nb), np.full(nb, -lim), np.full(nb, lim),
+                     _single(residuals_for(BASE)), predict_for(BASE), residuals=residuals_for(BASE))
+    cands = []
+    for e in effects:
+        _, names, x0, lo, hi, starts = EFFECTS[e]
+        cands.append(Candidate(e, BASE_PARAMS + names, np.concatenate([base.x0, x0]),
+                               np.concatenate([base.lower, lo]), np.concatenate([base.upper, hi]),
+                               _single(residuals_for(e)), predict_for(e), tuple(np.array(s, float) for s in starts),
+                               residuals=residuals_for(e)))
+    part = np.concatenate([part_rows, part_rows[phase_rows]])
+    place = np.concatenate([place_rows, place_rows[phase_rows]])
+    problem = Problem(
+        domain="vibration", metric="rms_log_magnitude" + ("_and_phase_rad" if has_phase else ""),
+        sigma=sigma_all, part=part, place=place, places=tuple(places), base=base, candidates=tuple(cands),
+        discrepancy_basis=basis, discrepancy_scale=DISCREPANCY_SCALE,
+        unmeasured_sigma=float(np.sqrt(np.mean(sigma ** 2))) if unmeasured else 0.0,
+        labels={"measured": measured, "unmeasured": unmeasured},
+    )
+    case = VibrationCase(rows, freq, conditions, ratio, masses, problem, tuple(notes))
+    case_box["case"] = case
+    return case

@@ -1,0 +1,368 @@
+"""Predict a driver's seated posture in a vehicle package, as RAMSIS and Jack do.
+
+Task constraints (each with its tolerance; an error above it is reported as *unmet*):
+
+====================  ===========================================================  =========
+constraint            residual                                                     tolerance
+====================  ===========================================================  =========
+hand_{s}_on_rim       3rd-metacarpal head (``mcp_s``) - rim point at 9 / 3 o'clock  1 cm
+heel_{s}_on_floor     heel frame - (heel point + sole thickness x support normal)  1 cm
+ball_{s}_on_pedal     ball of foot (``mtp_s``) to the pedal / footrest plane, and   1 cm
+                      its lateral offset from the heel point
+pelvis_on_seat        mid hip joint centre - H-point travel line at fraction s      1 cm
+eyes_level            head x axis elevation (Frankfurt plane horizontal)            2 deg
+back_on_seat_back     trunk inclination (``posture.angles``) - A40                  2 deg
+====================  ===========================================================  =========
+
+Among the postures meeting them, the one of least discomfort: a prioritised Gauss-Newton
+search over the skeleton's ``q`` (Lie-group steps with ``pin.integrate``) and the seat-track
+fraction ``s`` - each step meets the task first (damped least squares) and lowers the
+discomfort in the task's null space (``_prioritised_step``); a step is kept when it lowers
+
+    sum (W * e_i / tol_i)^2  +  sum_j discomfort_score_j  +  (w_prior * (q - q_neutral))^2
+
+where ``e_i`` are the task residuals (Jacobians from Pinocchio frame Jacobians), the
+discomfort scores are those of ``posture.comfort`` (each written as a squared residual, its
+Jacobian by finite differences of ``posture.angles.joint_angles``, one vectorised call), and the weak prior holds the
+degrees of freedom no task or comfort range involves (forearm pronation, neck rotation, ...).
+Joint limits of the model and the ends of the seat travel bound the search. A subject who
+cannot reach is a result whose ``unmet`` lists the constraints and by how much.
+
+Torques hold the posture still with the seat pan, backrest, floor and wheel pushing
+(``posture.torques.joint_torques``, the contact QP of ``posture process``).
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+import pandas as pd
+import pinocchio as pin
+
+from skeletons.build import build_skeleton
+from skeletons.skeleton import Skeleton
+from skeletons.types import Subject
+
+from .angles import angles_at, joint_angles
+from .angle_names import ANGLE_COLUMNS, ANGLE_NAMES, SIDES
+from .comfort import comfort_summary, comfort_table, discomfort_scores, load_ranges, range_arrays
+from .package import Package
+from .torques import joint_torques
+from .types import Motion
+
+__all__ = ["Prediction", "predict_posture", "static_loads", "write_prediction", "TOLERANCES", "CONSTRAINT_COLUMNS"]
+
+#: tolerance of each constraint kind, in its unit (m or deg)
+TOLERANCES = {"hand": 0.01, "heel": 0.01, "ball": 0.01, "pelvis": 0.01, "eyes": 2.0, "back": 2.0}
+#: columns of the constraint table
+CONSTRAINT_COLUMNS = ("constraint", "error", "unit", "tolerance", "met")
+_W_TASK = 30.0
+_W_PRIOR = 0.5
+_FD_STEP = 1e-4
+#: stop when an accepted step lowers the cost by less than this fraction
+_RTOL = 2e-3
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass(frozen=True, eq=False)
+class Prediction:
+    """A predicted driving posture.
+
+    Attributes
+    ----------
+    skeleton : the subject's Skeleton
+    package : the vehicle Package
+    q : (nq,) configuration, vehicle frame
+    seat_travel_fraction : H-point position on its travel, 0 front .. 1 rear
+    h_point_m : (3,) H-point (mid hip joint centres) in the vehicle frame, m
+    angles_deg : the 20 angles, degrees
+    torques_nm : ``torque_<joint>_<dof>_nm`` and ``torque_l5s1_nm`` (``static_loads``)
+    contacts_n : ``<contact>_f<axis>_n`` contact forces, vehicle frame
+    comfort : comfort table (``posture.comfort.COMFORT_COLUMNS``)
+    comfort_summary : ``posture.comfort.comfort_summary`` of the posture
+    constraints : table with ``CONSTRAINT_COLUMNS``
+    iterations : optimiser iterations used
+    """
+
+    skeleton: Skeleton
+    package: Package
+    q: np.ndarray
+    seat_travel_fraction: float
+    h_point_m: np.ndarray
+    angles_deg: Mapping[str, float]
+    torques_nm: Mapping[str, float]
+    contacts_n: Mapping[str, float]
+    comfort: pd.DataFrame
+    comfort_summary: Mapping
+    constraints: pd.DataFrame
+    iterations: int = 0
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def unmet(self) -> tuple[str, ...]:
+        """Names of the constraints whose error exceeds their tolerance."""
+        return tuple(self.constraints.loc[~self.constraints["met"], "constraint"])
+
+
+def static_loads(skeleton: Skeleton, q: np.ndarray) -> tuple[dict[str, float], dict[str, float]]:
+    """Joint torques (N m) and contact forces (N) holding posture ``q`` still on the seat.
+
+    ``posture.torques.joint_torques`` on a motionless trial: seat pan, backrest, floor and
+    steering-wheel contacts share the body weight (its contact QP).
+    """
+    n = 3
+    motion = Motion(time_s=np.arange(n) / 60.0, q=np.repeat(np.asarray(q)[None, :], n, axis=0),
+                    marker_labels=(), residuals_m=np.zeros((n, 0)))
+    torques, contacts = joint_torques(skeleton, motion, cutoff_hz=None, wheel=True)
+    tau = {k: float(v) for k, v in torques.iloc[0].items() if k != "time_s"}
+    forces = {k: float(v) for k, v in contacts.iloc[0].items() if k.endswith("_n")}
+    return tau, forces
+
+
+class _Task:
+    """Task residuals and their Jacobians (rows over [v (nv), s]) for one skeleton and package."""
+
+    def __init__(self, skeleton: Skeleton, package: Package):
+        self.sk, self.pkg = skeleton, package
+        self.model = skeleton.model
+        self.data = self.model.createData()
+        jc = skeleton.joint_centre_frames
+        self.fid = {k: jc[k] for k in ("mid_hip", "c7")}
+        for s in SIDES:
+            self.fid.update({f"mcp_{s}": jc[f"mcp_{s}"], f"heel_{s}": jc[f"heel_{s}"], f"mtp_{s}": jc[f"mtp_{s}"]})
+        self.head = self.model.getFrameId("head")
+        frames = self.model.frames
+        # the heel frame sits above the sole by this much (heel vs toe-tip frame heights in the foot)
+        self.sole_m = float(frames[jc["heel_l"]].placement.translation[2] - frames[jc["toe_l"]].placement.translation[2])
+
+    def _rows(self, name: str) -> np.ndarray:
+        return pin.getFrameJacobian(self.model, self.data, self.fid[name], _LWA)[:3]
+
+    def evaluate(self, q: np.ndarray, s: float) -> tuple[list[tuple[str, str, np.ndarray, np.ndarray]], dict]:
+        """[(constraint, kind, residual (k,), jacobian (k, nv+1))], frame positions."""
+        model, data, pkg = self.model, self.data, self.pkg
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        p = {k: data.oMf[f].translation.copy() for k, f in self.fid.items()}
+        nv = model.nv
+        zero_s = np.zeros((3, 1))
+        out = []
+        for side in SIDES:
+            out.append((f"hand_{side}_on_rim", "hand", p[f"mcp_{side}"] - pkg.rim_point(side),
+                        np.hstack([self._rows(f"mcp_{side}"), zero_s])))
+            foot = pkg.feet[side]
+            n = foot.plane_normal
+            out.append((f"heel_{side}_on_floor", "heel", p[f"heel_{side}"] - (foot.heel_point_m + self.sole_m * n),
+                        np.hstack([self._rows(f"heel_{side}"), zero_s])))
+            jb = self._rows(f"mtp_{side}")
+            d = p[f"mtp_{side}"] - (foot.heel_point_m + self.sole_m * n)
+            lateral = d[1] - (foot.ball_of_foot_m[1] - foot.heel_point_m[1])
+            out.append((f"ball_{side}_on_pedal", "ball", np.array([n @ d, lateral]),
+                        np.hstack([np.vstack([n @ jb, jb[1]]), np.zeros((2, 1))])))
+        travel = pkg.h_point_rear_m - pkg.h_point_front_m
+        out.append(("pelvis_on_seat", "pelvis", p["mid_hip"] - pkg.h_point_at(s),
+                    np.hstack([self._rows("mid_hip"), -travel[:, None]])))
+        # eyes level: elevation of the head's forward axis, rad (reported in deg)
+        R = data.oMf[self.head].rotation
+        a = R[:, 0]
+        w = pin.getFrameJacobian(model, data, self.head, _LWA)[3:]
+        elev_rows = (a[1] * w[0] - a[0] * w[1]) / max(math.hypot(a[0], a[1]), 1e-9)
+        out.append(("eyes_level", "eyes", np.array([math.asin(np.clip(a[2], -1, 1))]),
+                    np.hstack([elev_rows, [0.0]])[None, :]))
+        return out, p
+
+
+def _in_tolerance_units(kind: str, r: np.ndarray) -> np.ndarray:
+    """Residual divided by its tolerance (angles are radians in ``r``)."""
+    tol = TOLERANCES[kind]
+    return (np.degrees(r) if kind in ("eyes", "back") else r) / tol
+
+
+def _angles(skeleton: Skeleton, q: np.ndarray) -> np.ndarray:
+    """(T, 20) angles (deg, ANGLE_NAMES order) of configurations (T, nq), in one vectorised call."""
+    q = np.atleast_2d(q)
+    motion = Motion(time_s=np.arange(len(q), dtype=float), q=q, marker_labels=(), residuals_m=np.zeros((len(q), 0)))
+    return joint_angles(skeleton, motion)[list(ANGLE_COLUMNS)].to_numpy(float)
+
+
+def _comfort_residuals(values_deg: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Signed square roots of the discomfort scores (..., 20), so their squares sum to the discomfort."""
+    score = discomfort_scores(values_deg, low, high)
+    with np.errstate(invalid="ignore"):
+        r = np.sign(values_deg - 0.5 * (low + high)) * np.sqrt(score)
+    return np.nan_to_num(r, nan=0.0)
+
+
+def _prioritised_step(j_task: np.ndarray, e_task: np.ndarray, j_sec: np.ndarray, r_sec: np.ndarray,
+                      lam: float) -> np.ndarray:
+    """Gauss-Newton step: the task first (damped least squares), comfort in its null space.
+
+    ``dx = dx_task + P z``, ``dx_task = -J+ e``, ``P = I - J+ J`` (damped pseudo-inverse),
+    ``z`` minimising ``|j_sec (dx_task + P z) + r_sec|^2 + lam |z|^2``. Damping keeps the step
+    finite where the task cannot be met (the short driver).
+    """
+    n = j_task.shape[1]
+    jjt = j_task @ j_task.T + lam * np.eye(len(e_task))
+    pinv = j_task.T @ np.linalg.solve(jjt, np.eye(len(e_task)))
+    dx_task = -pinv @ e_task
+    P = np.eye(n) - pinv @ j_task
+    A = j_sec @ P
+    z = np.linalg.solve(A.T @ A + lam * np.eye(n), -A.T @ (j_sec @ dx_task + r_sec))
+    return dx_task + P @ z
+
+
+def _initial_q(skeleton: Skeleton, package: Package) -> np.ndarray:
+    q = skeleton.neutral_q()
+    q[:3] = package.sgrp_m
+    # pelvis rotated back by the seat-back angle so the trunk starts on the backrest
+    q[3:7] = pin.Quaternion(pin.utils.rpyToMatrix(0.0, -math.radians(package.seat_back_angle_deg), 0.0)).coeffs()
+    return q
+
+
+def _clip(model: pin.Model, q: np.ndarray) -> np.ndarray:
+    q = q.copy()
+    q[7:] = np.clip(q[7:], model.lowerPositionLimit[7:], model.upperPositionLimit[7:])
+    return q
+
+
+def predict_posture(subject: Subject | Skeleton, package: Package, *, source: str = "consensus",
+                    max_iterations: int = 40, trace: list | None = None) -> Prediction:
+    """Predict the driving posture of ``subject`` in ``package`` (see the module docstring).
+
+    Parameters
+    ----------
+    subject : Subject (its skeleton is built) or a ready Skeleton
+    package : posture.package.Package
+    source : comfort ranges, as ``posture.comfort.load_ranges``
+    max_iterations : optimiser iterations (each costs nv + 1 angle evaluations)
+    trace : list, optional; the cost of every accepted step is appended (for diagnosis)
+    """
+    skeleton = subject if isinstance(subject, Skeleton) else build_skeleton(subject)
+    model = skeleton.model
+    ranges = load_ranges(source)
+    low, high = range_arrays(ranges)
+    task = _Task(skeleton, package)
+    q_ref = skeleton.neutral_q()
+    nv = model.nv
+
+    i_trunk = ANGLE_NAMES.index("trunk_inclination")
+    a40 = package.seat_back_angle_deg
+
+    def residuals(q: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Residuals [task, back, comfort, prior], the Jacobian of the frame tasks, the angles."""
+        items, _ = task.evaluate(q, s)
+        angles = _angles(skeleton, q)[0]
+        r = np.concatenate([*(_W_TASK * _in_tolerance_units(k, r) for _, k, r, _ in items),
+                            [_W_TASK * (angles[i_trunk] - a40) / TOLERANCES["back"]],
+                            _comfort_residuals(angles, low, high), _W_PRIOR * (q[7:] - q_ref[7:])])
+        j_frames = np.vstack([_W_TASK * _in_tolerance_units(k, J) for _, k, _, J in items])
+        return r, j_frames, angles
+
+    def angle_rows(q: np.ndarray, angles: np.ndarray) -> np.ndarray:
+        """Jacobian rows of [back, comfort] by finite differences over v (the s column is zero)."""
+        shifted = _angles(skeleton, np.array([pin.integrate(model, q, _FD_STEP * e) for e in np.eye(nv)]))
+        j = np.zeros((1 + len(low), nv + 1))
+        j[0, :nv] = _W_TASK * (shifted[:, i_trunk] - angles[i_trunk]) / TOLERANCES["back"] / _FD_STEP
+        j[1:, :nv] = ((_comfort_residuals(shifted, low, high) - _comfort_residuals(angles, low, high)) / _FD_STEP).T
+        return j
+
+    j_prior = np.zeros((nv - 6, nv + 1))
+    j_prior[:, 6:nv] = _W_PRIOR * np.eye(nv - 6)
+    q, s, lam = _initial_q(skeleton, package), 0.5, 1e-3
+    r, j_frames, angles = residuals(q, s)
+    n_task = len(j_frames) + 1
+    cost = float(r @ r)
+    it = 0
+    for it in range(1, max_iterations + 1):
+        j_angles = angle_rows(q, angles)
+        j_task = np.vstack([j_frames, j_angles[:1]])
+        step = _prioritised_step(j_task / _W_TASK, r[:n_task] / _W_TASK, np.vstack([j_angles[1:], j_prior]),
+                                 r[n_task:], lam)
+        q_new = _clip(model, pin.integrate(model, q, step[:nv]))
+        s_new = float(np.clip(s + step[nv], 0.0, 1.0))
+        r_new, j_new, a_new = residuals(q_new, s_new)
+        cost_new = float(r_new @ r_new)
+        if cost_new < cost:
+            if trace is not None:
+                trace.append(cost_new)
+            converged = cost - cost_new < _RTOL * cost
+            q, s, cost, lam, r, j_frames, angles = q_new, s_new, cost_new, max(lam / 3.0, 1e-6), r_new, j_new, a_new
+            if converged:
+                break
+        else:
+            lam *= 10.0
+            if lam > 1e6:
+                break
+    q = pin.normalize(model, q)
+    items, p = task.evaluate(q, s)
+    angles = angles_at(skeleton, q)
+    items.append(("back_on_seat_back", "back", np.array([math.radians(angles["trunk_inclination"] - a40)]), None))
+    rows = []
+    for name, kind, res, _ in items:
+        angular = kind in ("eyes", "back")
+        err = float(np.degrees(np.linalg.norm(res)) if angular else np.linalg.norm(res))
+        rows.append({"constraint": name, "error": err, "unit": "deg" if angular else "m",
+                     "tolerance": TOLERANCES[kind], "met": bool(err <= TOLERANCES[kind])})
+    torques, contacts = static_loads(skeleton, q)
+    table = comfort_table(angles, ranges=ranges)
+    summary = comfort_summary(table, angles_deg=angles, torques_nm=torques, subject=skeleton.subject)
+    return Prediction(skeleton=skeleton, package=package, q=q, seat_travel_fraction=s, h_point_m=p["mid_hip"],
+                      angles_deg=angles, torques_nm=torques, contacts_n=contacts, comfort=table, comfort_summary=summary,
+                      constraints=pd.DataFrame(rows, columns=list(CONSTRAINT_COLUMNS)), iterations=it)
+
+
+def write_prediction(prediction: Prediction, out_dir: str | os.PathLike) -> dict:
+    """Write a prediction as a results folder of docs/results.md (one frame); return the summary.
+
+    Files: angles.csv, torques.csv, contacts.csv, comfort.csv, coordinates.mot, q.npy,
+    markers.npz (the model's markers), summary.json last. residuals.csv is not written: there
+    is no measurement. The summary adds ``prediction`` (constraints, unmet, seat travel).
+    """
+    from .atomic import atomic_path, write_csv, write_json
+    from .mot import write_mot
+    from .process import SCHEMA, coordinates_table
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").unlink(missing_ok=True)
+    sk, p = prediction.skeleton, prediction
+    angles = pd.DataFrame([{"time_s": 0.0, "seated": 1, **{c: p.angles_deg.get(a, np.nan)
+                                                          for a, c in zip(ANGLE_NAMES, ANGLE_COLUMNS)}}])
+    write_csv(out / "angles.csv", angles)
+    write_csv(out / "torques.csv", pd.DataFrame([{"time_s": 0.0, **p.torques_nm}]))
+    write_csv(out / "contacts.csv", pd.DataFrame([{"time_s": 0.0, **p.contacts_n}]))
+    write_csv(out / "comfort.csv", p.comfort)
+    motion = Motion(time_s=np.zeros(1), q=p.q[None, :], marker_labels=(), residuals_m=np.zeros((1, 0)))
+    write_mot(out / "coordinates.mot", coordinates_table(sk, motion), in_degrees=True)
+    markers = sk.marker_positions(p.q)
+    with atomic_path(out / "q.npy") as tmp, open(tmp, "wb") as f:
+        np.save(f, p.q[None, :])
+    with atomic_path(out / "markers.npz") as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(f, labels=np.array(list(markers)), positions_m=np.array(list(markers.values()))[None],
+                            rate_hz=np.float64(1.0))
+    subject = sk.subject
+    summary = {
+        "schema": SCHEMA, "trial": f"predicted_{p.package.name}",
+        "subject": {"name": subject.name, "stature_m": subject.stature_m, "mass_kg": subject.mass_kg,
+                    "sex": subject.sex, "population": subject.population},
+        "capture": None, "frames": 1, "seated_frames": 1, "marker_rms_m": None, "marker_max_m": None,
+        "angles_seated_median_deg": dict(p.angles_deg),
+        "angles_seated_range_deg": {a: [v, v] for a, v in p.angles_deg.items()},
+        "torques_seated_median_nm": dict(p.torques_nm),
+        "contacts_seated_median_n": {k: v for k, v in p.contacts_n.items() if k != "residual_n"},
+        "contacts_source": "estimated (contact QP), predicted posture",
+        "comfort": p.comfort_summary,
+        "prediction": {"package": p.package.name, "package_file": None if p.package.source is None else str(p.package.source),
+                       "seat_travel_fraction": p.seat_travel_fraction, "h_point_m": p.h_point_m,
+                       "unmet": list(p.unmet), "constraints": p.constraints.to_dict("records"),
+                       "iterations": p.iterations},
+        "held_joints": [], "warnings": [f"constraint not met: {c}" for c in p.unmet],
+        "files": ["angles.csv", "torques.csv", "contacts.csv", "comfort.csv", "coordinates.mot", "q.npy",
+                  "markers.npz", "summary.json"],
+    }
+    write_json(out / "summary.json", summary)
+    return summary

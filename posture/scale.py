@@ -1,0 +1,174 @@
+"""Personalise a skeleton from a static trial, as OpenSim's Scale tool does.
+
+1. Segment scale factors: one factor per segment kind (left and right share it), bounded to
+   ``skeletons.build.SCALE_RANGE`` of the anthropometric lengths, found by bounded least
+   squares (scipy ``least_squares``) on the landmark-marker residuals of the static pose, the
+   pose being refitted for every trial value of the factors.
+2. Marker offsets: with the scaled skeleton fitted to the static frames, every marker
+   (landmarks and cluster markers alike) is placed at its median position in its segment
+   frame, so the motion trials reuse the static trial's marker placement.
+
+The result is a new Skeleton; ``save_personalisation`` / ``load_personalisation`` keep the
+factors and offsets of one subject as JSON.
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from skeletons.anthropometry import SEGMENTS
+from skeletons.build import SCALE_RANGE, build_from_tables, build_skeleton, read_landmarks
+from skeletons.errors import FitError, SkeletonError
+from skeletons.skeleton import Skeleton
+from skeletons.types import Subject
+
+from .atomic import write_json
+from .fit import registry_segments, segment_joints, skeleton_placements, fit_frames, marker_set, register_markers
+from .types import Capture
+
+__all__ = ["personalise", "save_personalisation", "load_personalisation", "SCALE_KINDS"]
+
+#: segment kinds scaled together (left and right share one factor)
+SCALE_KINDS = ("pelvis", "lumbar", "thorax", "head", "upper_arm", "forearm", "hand", "thigh", "shank", "foot")
+#: static frames used for the marker offsets
+STATIC_FRAMES = 10
+SCHEMA = 1
+#: residual evaluations of the scale fit (each refits the static pose)
+MAX_NFEV = 12
+
+
+def _kind(segment: str) -> str:
+    return segment[:-2] if segment[-2:] in ("_l", "_r") else segment
+
+
+def _scale_dict(factors: np.ndarray) -> dict[str, float]:
+    by_kind = dict(zip(SCALE_KINDS, (float(f) for f in factors)))
+    return {seg: by_kind[_kind(seg)] for seg in SEGMENTS}
+
+
+def _static_frames(capture: Capture, n: int) -> np.ndarray:
+    present = (~capture.missing).sum(axis=1)
+    good = np.flatnonzero(present >= present.max() - 1)
+    return good[np.linspace(0, len(good) - 1, min(n, len(good))).astype(int)]
+
+
+def personalise(skeleton: Skeleton, static_capture: Capture, *, fit_scale: bool = True) -> Skeleton:
+    """A new Skeleton with segment scale factors and marker offsets fitted to a static trial.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+        The subject's anthropometric skeleton (``build_skeleton(subject)``).
+    static_capture : Capture
+        A static (standing or seated) trial of the same subject, markers labelled as in the
+        motion trials.
+    fit_scale : bool
+        Fit segment scale factors (else only marker offsets).
+
+    Returns
+    -------
+    Skeleton
+        ``skeleton.scale`` holds the factors; every marker of the static trial that sits
+        rigidly on a segment is a marker frame at its static position.
+
+    Raises
+    ------
+    FitError
+        The static trial has fewer than 3 of the skeleton's markers.
+    """
+    where = str(static_capture.source) if static_capture.source else "static capture"
+    subject = skeleton.subject
+    has = ~static_capture.missing.all(axis=0)
+    known = [l for l, ok in zip(static_capture.labels, has) if ok and l in skeleton.marker_frames]
+    if len(known) < 3:
+        raise FitError(
+            f"{where}: only {len(known)} markers of the static trial are on skeleton '{skeleton.name}'. "
+            "Check the static trial's labels (posture inspect)."
+        )
+    frames = _static_frames(static_capture, STATIC_FRAMES)
+    idx = {l: i for i, l in enumerate(static_capture.labels)}
+    X = static_capture.positions_m[frames][:, [idx[l] for l in known]]
+    with np.errstate(all="ignore"):
+        mean_frame = np.nanmean(X, axis=0)[None]
+    factors = np.ones(len(SCALE_KINDS))
+    if fit_scale:
+        factors = _fit_scale(skeleton, known, mean_frame)
+    scaled = build_skeleton(subject, scale=_scale_dict(factors))
+    ms = marker_set(scaled, skeleton_placements(scaled, known))
+    q, _, _, _ = fit_frames(scaled, ms, X, max_iter=30)
+    labels = [l for l, ok in zip(static_capture.labels, has) if ok]
+    Xall = static_capture.positions_m[frames][:, [idx[l] for l in labels]]
+    segments = dict(registry_segments(labels))
+    segments.update({l: scaled.marker_segments[l] for l in labels if l in scaled.marker_segments})
+    placed = register_markers(scaled, q, Xall, labels, segments)
+    offsets = {label: (seg, off) for label, (seg, off, _) in placed.items()}
+    return build_skeleton(subject, scale=_scale_dict(factors), marker_offsets=offsets)
+
+
+def _fit_scale(skeleton: Skeleton, known: list[str], target: np.ndarray) -> np.ndarray:
+    """Scale factors per SCALE_KINDS minimising the static landmark residuals.
+
+    Only kinds that move one of the static trial's markers (the marker's segment and every
+    segment between it and the pelvis) are fitted; a head or hand without markers keeps 1.
+    """
+    subject, table, landmarks = skeleton.subject, skeleton.segments, read_landmarks()
+    model, seg_joint = skeleton.model, segment_joints(skeleton)
+    seen = set()
+    for label in known:
+        support = set(model.supports[int(model.frames[skeleton.marker_frames[label]].parentJoint)])
+        seen |= {_kind(seg) for seg, jid in seg_joint.items() if jid in support}
+    free = np.array([k in seen for k in SCALE_KINDS])
+    state = {"q": None}
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        factors = np.ones(len(SCALE_KINDS))
+        factors[free] = x
+        sk = build_from_tables(subject, table, landmarks, scale=_scale_dict(factors))
+        ms = marker_set(sk, skeleton_placements(sk, known))
+        q, r, _, _ = fit_frames(sk, ms, target, max_iter=40, q_start=state["q"])
+        if state["q"] is None:
+            state["q"] = q[0]
+        return np.nan_to_num(r[0], nan=0.0)
+
+    lo, hi = SCALE_RANGE
+    result = least_squares(residuals, np.ones(int(free.sum())), bounds=(lo, hi), diff_step=1e-3, max_nfev=MAX_NFEV)
+    factors = np.ones(len(SCALE_KINDS))
+    factors[free] = result.x
+    return factors
+
+
+def save_personalisation(path: str | os.PathLike, skeleton: Skeleton) -> Path:
+    """Write a personalised skeleton's subject, scale factors and marker offsets as JSON (atomic)."""
+    model = skeleton.model
+    offsets = {}
+    for name, fid in skeleton.marker_frames.items():
+        frame = model.frames[fid]
+        offsets[name] = [skeleton.marker_segments[name], [float(v) for v in frame.placement.translation]]
+    s = skeleton.subject
+    return write_json(path, {
+        "schema": SCHEMA,
+        "subject": {"name": s.name, "stature_m": s.stature_m, "mass_kg": s.mass_kg, "sex": s.sex,
+                    "population": s.population},
+        "scale": {seg: float(f) for seg, f in skeleton.scale.items()},
+        "marker_offsets_m": offsets,
+    })
+
+
+def load_personalisation(path: str | os.PathLike) -> Skeleton:
+    """Rebuild the Skeleton saved by ``save_personalisation``."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        subject = Subject(**doc["subject"])
+        scale = {k: float(v) for k, v in doc["scale"].items()}
+        offsets = {k: (seg, np.asarray(p, float)) for k, (seg, p) in doc["marker_offsets_m"].items()}
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise SkeletonError(
+            f"{path}: not a personalisation file ({type(exc).__name__}: {exc}). "
+            "Write it again with posture.scale.save_personalisation."
+        ) from None
+    return build_skeleton(subject, scale=scale, marker_offsets=offsets)

@@ -1,0 +1,231 @@
+"""Joint torques of a seated body by inverse dynamics (Pinocchio RNEA) with seat contacts.
+
+Route, per frame of the low-pass-filtered motion (``posture.filters``, default 6 Hz):
+
+1. ``h = rnea(q, v, a, fext)``, ``fext`` the measured forces when a GRF file is given
+   (force plates under the feet: force, centre of pressure, free moment);
+2. the remaining support (seat pan under the ischial tuberosities, backrest, feet when not
+   measured, optionally the steering wheel) by the contact QP of ``posture.contacts``:
+   pelvis equilibrium exact, unilateral normal forces, friction pyramids (mu = 0.6),
+   minimum ``||tau||^2 + 1e-4 ||f||^2``;
+3. ``tau = h[6:] - sum_c J_c[:, 6:]^T f_c``, one value per revolute degree of freedom.
+
+The seat and backrest act only on the frames flagged ``seated`` (all frames when no mask is
+given); the floor always can. ``torque_l5s1_nm`` is the torque of the lumbar flexion degree of
+freedom (``lumbar_flexion``, axis +y of the pelvis: the moment about the medio-lateral axis at
+L5/S1, positive in the flexion sense; a forward-leaning trunk held by the back extensors gives a
+negative value).
+"""
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pinocchio as pin
+
+from skeletons.errors import CaptureError, PostureError
+
+from .contacts import MU, ContactSolver, external_forces, group_forces, seated_sites
+from .filters import DEFAULT_CUTOFF_HZ, smooth_motion
+from .types import Motion
+
+__all__ = ["OPENSIM_TO_LAB", "joint_torques", "torque_columns", "read_grf", "plates_at", "heading"]
+
+#: OpenSim ground (x forward, y up, z right) -> lab (x forward, y left, z up)
+OPENSIM_TO_LAB = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+#: a force plate reading below this vertical force (N) is treated as unloaded
+PLATE_THRESHOLD_N = 20.0
+#: a residual base wrench above this fraction of body weight counts as "support not in equilibrium"
+EQUILIBRIUM_TOLERANCE = 1e-6
+
+
+def torque_columns(model: pin.Model) -> list[str]:
+    """``torque_<joint>_<dof>_nm`` per actuated degree of freedom, in v order (after the base)."""
+    cols = []
+    for jid in range(2, model.njoints):
+        nv = model.joints[jid].nv
+        cols += [f"torque_{model.names[jid]}_nm"] if nv == 1 else [f"torque_{model.names[jid]}_{k}_nm" for k in range(nv)]
+    return cols
+
+
+def _rate(motion: Motion) -> float:
+    dt = np.diff(motion.time_s)
+    if dt.size == 0:
+        return 100.0  # one frame: no derivative is taken, the rate only sets the filter
+    rate = 1.0 / float(np.median(dt))
+    if not np.isfinite(rate) or rate <= 0:
+        raise PostureError(f"motion: time_s is not increasing (median step {np.median(dt)} s). Check the capture's rate.")
+    return rate
+
+
+def heading(model: pin.Model, q: np.ndarray) -> np.ndarray:
+    """(3,) median horizontal forward direction of the pelvis over the frames (unit)."""
+    quat = q[:, 3:7]  # xyzw
+    x, y, z, w = quat.T
+    fwd = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), np.zeros_like(x)], axis=1)
+    d = np.median(fwd, axis=0)
+    n = np.linalg.norm(d)
+    return np.array([1.0, 0.0, 0.0]) if n < 1e-9 else d / n
+
+
+def read_grf(grf: str | os.PathLike | pd.DataFrame, *, rotation: np.ndarray | None = None) -> tuple[np.ndarray, list[dict[str, np.ndarray]]]:
+    """Force plates of a GRF table (OpenSim ``*_grf.mot``): time and, per plate, lab-frame arrays.
+
+    Columns ``<p>vx, <p>vy, <p>vz`` (force, N), ``<p>px..`` (centre of pressure, m) and, when
+    present, ``<p>mx..`` or ``<p'>torque_x..`` (free moment, N.m). ``rotation`` maps the file's
+    axes to the lab (default ``OPENSIM_TO_LAB``, the y-up OpenSim ground).
+
+    Returns
+    -------
+    time (N,), plates: list of {"name", "force" (N, 3), "point" (N, 3), "moment" (N, 3)}.
+    """
+    from .mot import read_mot
+
+    table = grf if isinstance(grf, pd.DataFrame) else read_mot(grf)
+    where = getattr(table, "attrs", {}).get("source", "GRF table") if isinstance(grf, pd.DataFrame) else Path(grf).name
+    R = OPENSIM_TO_LAB if rotation is None else np.asarray(rotation, float)
+    cols = set(table.columns)
+    plates = []
+    for col in table.columns:
+        m = re.fullmatch(r"(.*)vx", str(col))
+        if not m or not {f"{m[1]}v{a}" for a in "yz"} <= cols:
+            continue
+        stem = m[1]
+        point_cols = [f"{stem}p{a}" for a in "xyz"]
+        if not set(point_cols) <= cols:
+            raise CaptureError(f"{where}: force {stem}v* has no centre-of-pressure columns {', '.join(point_cols)}. "
+                               "Export the GRF with points (OpenSim ExternalLoads format).")
+        moment_cols = next((c for c in ([f"{stem}m{a}" for a in "xyz"],
+                                        [f"{stem.replace('force', 'torque')}{a}" for a in "xyz"]) if set(c) <= cols), None)
+        arr = lambda names: table[names].to_numpy(float) @ R.T  # noqa: E731 (row vectors)
+        plates.append({"name": stem.rstrip("_"), "force": arr([f"{stem}v{a}" for a in "xyz"]), "point": arr(point_cols),
+                       "moment": arr(moment_cols) if moment_cols else np.zeros((len(table), 3))})
+    if not plates:
+        raise CaptureError(f"{where}: no force columns (<name>_vx, _vy, _vz with _px, _py, _pz) found. "
+                           "Pass an OpenSim GRF .mot such as STS1_grf.mot.")
+    if "time" not in cols:
+        raise CaptureError(f"{where}: no 'time' column. A GRF .mot starts with a time column.")
+    for p in plates:
+        bad = ~np.isfinite(p["point"]).all(axis=1)
+        p["point"][bad] = 0.0
+        p["force"][~np.isfinite(p["force"]).all(axis=1)] = 0.0
+        p["moment"][~np.isfinite(p["moment"]).all(axis=1)] = 0.0
+    return table["time"].to_numpy(float), plates
+
+
+def plates_at(time_grf: np.ndarray, plates: list[dict], time_s: np.ndarray) -> list[dict]:
+    """Plates resampled (linear) at the motion's times; zero outside the GRF recording."""
+    out = []
+    for p in plates:
+        out.append({k: (np.stack([np.interp(time_s, time_grf, p[k][:, i], left=0.0, right=0.0) for i in range(3)], axis=1)
+                        if k != "name" else p[k]) for k in p})
+    return out
+
+
+def _l5s1_dof(skeleton) -> int:
+    """Column of tau (v index - 6) of the lumbar flexion degree of freedom (first of ``lumbar``)."""
+    model = skeleton.model
+    iq = skeleton.joints["lumbar"][0]
+    jid = next(j for j in range(1, model.njoints) if model.joints[j].idx_q == iq)
+    return model.joints[jid].idx_v - 6
+
+
+def _foot_joints(skeleton) -> dict[str, int]:
+    model = skeleton.model
+    return {side: model.frames[model.getFrameId(f"foot_{side}")].parentJoint for side in ("l", "r")}
+
+
+def joint_torques(skeleton, motion: Motion, *, grf: str | os.PathLike | pd.DataFrame | None = None,
+                  cutoff_hz: float | None = DEFAULT_CUTOFF_HZ, seated: np.ndarray | None = None,
+                  wheel: bool = False, mu: float = MU, grf_rotation: np.ndarray | None = None,
+                  ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Joint torques and contact forces of a fitted motion.
+
+    Parameters
+    ----------
+    skeleton : skeletons.Skeleton the motion was fitted with.
+    motion : Motion, q (T, nq).
+    grf : measured ground reaction forces (path of an OpenSim GRF .mot or its table); each plate
+        is given to the nearer foot, frame by frame. The feet are then not estimated.
+    cutoff_hz : low-pass cut-off of the coordinates (None: no filter).
+    seated : (T,) bool, frames where seat pan and backrest can push (default: all).
+    wheel : add bilateral hand contacts on a steering wheel.
+    mu : friction coefficient of the pyramids.
+    grf_rotation : (3, 3) file axes -> lab axes of the GRF (default ``OPENSIM_TO_LAB``). The GRF
+        must be in the axes of the capture file it belongs to; pass the rotation the capture
+        reader applied (``capture.metadata["rotation"]``), as ``posture.process`` does.
+
+    Returns
+    -------
+    torques : DataFrame ``time_s``, ``torque_<joint>_<dof>_nm`` per degree of freedom, ``torque_l5s1_nm``.
+    contacts : DataFrame ``time_s``, ``<contact>_fx_n/_fy_n/_fz_n`` (lab frame) and ``<contact>_px_m/_py_m/_pz_m``
+        (point of application) per contact, ``residual_n`` (unbalanced base force+moment norm, 0 = exact).
+    """
+    model = skeleton.model
+    rate = _rate(motion)
+    q, v, a = smooth_motion(model, motion.q, rate, cutoff_hz)
+    n = q.shape[0]
+    seated = np.ones(n, bool) if seated is None else np.asarray(seated, bool)
+    if seated.shape != (n,):
+        raise PostureError(f"seated mask has shape {seated.shape}; expected ({n},) like the motion.")
+    sites = seated_sites(skeleton, forward=heading(model, q), wheel=wheel)
+    plates = None
+    if grf is not None:
+        plates = plates_at(*read_grf(grf, rotation=grf_rotation), motion.time_s)
+        sites = [s for s in sites if not s.name.startswith("foot_")]
+    names = [s.name for s in sites]
+    on_seat = np.array([not n_.startswith(("foot_", "wheel_")) for n_ in names])
+    feet = _foot_joints(skeleton)
+    solver = ContactSolver(sites, mu=mu)
+    data = model.createData()
+    tau = np.empty((n, model.nv - 6))
+    rows = []
+    for t in range(n):
+        measured = {}
+        if plates is not None:
+            pin.forwardKinematics(model, data, q[t])
+            measured = _assign_plates(plates, t, data, feet)
+        if measured:
+            joints = [feet[s] for s in measured]
+            fext = external_forces(model, data, joints, *(np.array([m[k] for m in measured.values()]) for k in ("force", "point", "moment")))
+            h = pin.rnea(model, data, q[t], v[t], a[t], fext)
+        else:
+            h = pin.rnea(model, data, q[t], v[t], a[t])
+        sol = solver.solve(model, data, q[t], h, active=~on_seat | seated[t])
+        tau[t] = sol.tau
+        row = {"time_s": motion.time_s[t]}
+        grouped = group_forces(names, sol.forces, sol.points)
+        grouped.update({f"foot_{s}": (m["force"], m["point"]) for s, m in measured.items()})
+        if plates is not None:
+            for s in ("l", "r"):
+                grouped.setdefault(f"foot_{s}", (np.zeros(3), data.oMi[feet[s]].translation.copy()))
+        for name, (f, p) in grouped.items():
+            row.update({f"{name}_f{ax}_n": f[i] for i, ax in enumerate("xyz")})
+            row.update({f"{name}_p{ax}_m": p[i] for i, ax in enumerate("xyz")})
+        row["residual_n"] = sol.residual_n
+        rows.append(row)
+    torques = pd.DataFrame(tau, columns=torque_columns(model))
+    torques.insert(0, "time_s", motion.time_s)
+    torques["torque_l5s1_nm"] = tau[:, _l5s1_dof(skeleton)]
+    contacts = pd.DataFrame(rows)
+    return torques, contacts
+
+
+def _assign_plates(plates: list[dict], t: int, data: pin.Data, feet: dict[str, int]) -> dict[str, dict[str, np.ndarray]]:
+    """Loaded plates of frame t, summed per foot (nearest ankle to the centre of pressure)."""
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for p in plates:
+        f, c, m = p["force"][t], p["point"][t], p["moment"][t]
+        if f[2] < PLATE_THRESHOLD_N:
+            continue
+        side = min(feet, key=lambda s: np.linalg.norm((data.oMi[feet[s]].translation - c)[:2]))
+        if side in out:  # two plates under one foot: one wrench about the first point
+            prev = out[side]
+            moment = prev["moment"] + m + np.cross(c - prev["point"], f)
+            out[side] = {"force": prev["force"] + f, "point": prev["point"], "moment": moment}
+        else:
+            out[side] = {"force": f.copy(), "point": c.copy(), "moment": m.copy()}
+    return out

@@ -1,0 +1,265 @@
+"""Identify stiffness and damping of a lumped model from measured transmissibilities.
+
+Bounded nonlinear least squares (``scipy.optimize.least_squares``, trust-region reflective)
+in log-parameter space, from several starts; the best start wins. Residuals: the complex
+difference model - measured where a phase is given, else the magnitude difference, so
+outputs measured at once (head, torso, legs) are fitted jointly on one scale.
+Uncertainty: the Gauss-Newton covariance ``s^2 (J^T J)^-1`` at the optimum (log space,
+``s^2`` = residual variance), mapped to parameter units by the delta method.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+from scipy import optimize
+
+from skeletons.errors import VibrationError
+
+from .model import LumpedModel, parameter_matrices, response_of
+
+#: octave band edges (Hz) of the residual report
+DEFAULT_BANDS_HZ: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0)
+#: lower bound used in log space for parameters whose bound is 0 (N/m or N s/m: negligible)
+LOG_FLOOR = 1.0
+REQUIRED_COLUMNS = ("frequency_hz", "magnitude")
+OUTPUT_SUFFIX = "_z"
+#: output name of the apparent mass (kg; its residual is divided by the model's total mass)
+APPARENT_MASS = "apparent_mass"
+
+RESIDUAL_COLUMNS = ("output", "band_lo_hz", "band_hi_hz", "n", "rms_magnitude_error",
+                    "rms_relative_magnitude_error", "rms_phase_error_deg")
+CURVE_COLUMNS = ("output", "frequency_hz", "magnitude", "phase_deg", "model_magnitude", "model_phase_deg")
+
+
+@dataclass(frozen=True, eq=False)
+class Identification:
+    """Result of ``identify``: the fitted model, parameters with 1-sigma uncertainty, fit quality."""
+
+    model: LumpedModel
+    params: dict[str, float]
+    std: dict[str, float]
+    at_bound: tuple[str, ...]
+    rms_residual: float
+    start_costs: tuple[float, ...]
+    residuals: pd.DataFrame  # RESIDUAL_COLUMNS (+ condition), per band and output
+    curves: pd.DataFrame     # CURVE_COLUMNS (+ condition), measured vs fitted per row
+    success: bool
+
+    def summary(self) -> dict:
+        """A JSON-ready dict: parameters, uncertainty, residual by band and output."""
+        return {
+            "params": self.params,
+            "std": self.std,
+            "relative_std": {p: self.std[p] / self.params[p] if self.params[p] > 0 else None for p in self.params},
+            "at_bound": list(self.at_bound),
+            "rms_residual": self.rms_residual,
+            "n_starts": len(self.start_costs),
+            "success": self.success,
+            "residual_by_band": self.residuals.to_dict(orient="records"),
+        }
+
+
+def check_measurement(table: pd.DataFrame, model: LumpedModel, where: str = "measurement") -> pd.DataFrame:
+    """Validate a measured-transmissibility table; returns it with ``output`` and ``phase_deg`` filled."""
+    missing = [c for c in REQUIRED_COLUMNS if c not in table.columns]
+    if missing:
+        raise VibrationError(
+            f"{where}: missing column(s) {', '.join(missing)} (has {', '.join(map(str, table.columns))}). "
+            "Give frequency_hz and magnitude, optionally phase_deg and output."
+        )
+    t = table.copy()
+    if "output" not in t.columns:
+        t["output"] = "head" + OUTPUT_SUFFIX
+    if "phase_deg" not in t.columns:
+        t["phase_deg"] = np.nan
+    t["output"] = t["output"].astype(str)
+    known = {m + OUTPUT_SUFFIX for m in model.mass_names} | {APPARENT_MASS}
+    bad = sorted(set(t["output"]) - known)
+    if bad:
+        raise VibrationError(f"{where}: unknown output(s) {', '.join(bad)}. Use one of {', '.join(sorted(known))}.")
+    for col in ("frequency_hz", "magnitude", "phase_deg"):
+        t[col] = pd.to_numeric(t[col], errors="coerce")
+    f, mag = t["frequency_hz"].to_numpy(), t["magnitude"].to_numpy()
+    bad_rows = np.flatnonzero(~np.isfinite(f) | (f <= 0) | ~np.isfinite(mag) | (mag < 0))
+    if bad_rows.size:
+        raise VibrationError(
+            f"{where}: row(s) {', '.join(str(i + 1) for i in bad_rows[:5])} have a frequency_hz <= 0 or a "
+            "missing/negative magnitude. Fix or drop those rows."
+        )
+    if len(t) < 2:
+        raise VibrationError(f"{where}: {len(t)} row(s); a fit needs several frequencies. Give more rows.")
+    return t.reset_index(drop=True)
+
+
+def _response_index(model: LumpedModel, t: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(unique frequencies, row -> frequency index, row -> output column) of a measurement table."""
+    cols = {m + OUTPUT_SUFFIX: i for i, m in enumerate(model.mass_names)}
+    cols[APPARENT_MASS] = len(cols)
+    freqs, inverse = np.unique(t["frequency_hz"].to_numpy(), return_inverse=True)
+    return freqs, inverse, t["output"].map(cols).to_numpy()
+
+
+def _rows(T: np.ndarray, masses: np.ndarray, index: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+    """Pick each row's output from the (F, n) transmissibility (column n = apparent mass, kg)."""
+    _, inverse, col = index
+    return np.column_stack([T, T @ masses])[inverse, col]
+
+
+def _model_response(model: LumpedModel, t: pd.DataFrame) -> np.ndarray:
+    """Model transmissibility (or apparent mass, kg) at each row's frequency and output, (rows,)."""
+    index = _response_index(model, t)
+    masses = np.array([model.masses[m] for m in model.mass_names])
+    return _rows(model.transmissibility(index[0]), masses, index)
+
+
+def identify(
+    model: LumpedModel,
+    measured: pd.DataFrame,
+    *,
+    free: Sequence[str] | None = None,
+    n_starts: int = 8,
+    seed: int = 0,
+    bands_hz: Sequence[float] = DEFAULT_BANDS_HZ,
+    max_nfev: int = 400,
+) -> Identification:
+    """Fit ``free`` parameters (default: all) of ``model`` to ``measured``.
+
+    Parameters
+    ----------
+    model : the start point and the topology; its ``bounds`` bound the fit
+    measured : table with ``frequency_hz``, ``magnitude`` and optionally ``phase_deg``,
+        ``output`` (``<mass>_z``, default ``head_z``), ``condition``
+    free : parameter names to fit; the others stay at the model's values
+    n_starts : starts: the model's values, then log-uniform draws within x/10..x10 of them
+    seed : seed of the start draws
+    max_nfev : residual evaluations allowed per start (a start that runs out still counts)
+    """
+    t = check_measurement(measured, model)
+    names = list(free) if free is not None else list(model.param_names)
+    unknown = sorted(set(names) - set(model.param_names))
+    if unknown:
+        raise VibrationError(f"identify: unknown parameter(s) {', '.join(unknown)}. Known: {', '.join(model.param_names)}.")
+    if n_starts < 1:
+        raise VibrationError(f"identify: n_starts={n_starts}; give at least 1.")
+    lo = np.log(np.array([max(model.bounds[p][0], LOG_FLOOR) for p in names]))
+    hi = np.log(np.array([model.bounds[p][1] for p in names]))
+    target = t["magnitude"].to_numpy() * np.exp(1j * np.deg2rad(np.nan_to_num(t["phase_deg"].to_numpy())))
+    has_phase = np.isfinite(t["phase_deg"].to_numpy())
+    weight = np.where(t["output"].to_numpy() == APPARENT_MASS, 1.0 / model.total_mass_kg, 1.0)
+    index = _response_index(model, t)
+    magnitude = t["magnitude"].to_numpy()
+    residual, jacobian = _least_squares_problem(model, names, index, target, magnitude, has_phase, weight)
+    u0 = np.clip(np.log(np.maximum([model.params[p] for p in names], LOG_FLOOR)), lo, hi)
+    rng = np.random.default_rng(seed)
+    starts = [u0] + [rng.uniform(np.maximum(lo, u0 - np.log(10)), np.minimum(hi, u0 + np.log(10)))
+                     for _ in range(n_starts - 1)]
+    fits = [optimize.least_squares(residual, u, jac=jacobian, bounds=(lo, hi), method="trf", x_scale=1.0,
+                                   max_nfev=max_nfev) for u in starts]
+    best = min(fits, key=lambda r: r.cost)
+
+    params = dict(zip(names, np.exp(best.x)))
+    fitted = model.with_params(**params)
+    n_res = int(has_phase.sum()) + t.shape[0]  # the zero imaginary rows carry no information
+    dof = max(n_res - len(names), 1)
+    s2 = 2.0 * best.cost / dof
+    cov_u = s2 * np.linalg.pinv(best.jac.T @ best.jac)
+    std = {p: float(params[p] * np.sqrt(max(cov_u[i, i], 0.0))) for i, p in enumerate(names)}
+    at_bound = tuple(p for i, p in enumerate(names) if min(best.x[i] - lo[i], hi[i] - best.x[i]) < 1e-6)
+    curves = _curves(fitted, t)
+    return Identification(
+        model=fitted,
+        params={p: float(v) for p, v in params.items()},
+        std=std,
+        at_bound=at_bound,
+        rms_residual=float(np.sqrt(2.0 * best.cost / n_res)),
+        start_costs=tuple(float(r.cost) for r in fits),
+        residuals=residual_by_band(curves, bands_hz),
+        curves=curves,
+        success=bool(best.success),
+    )
+
+
+def _least_squares_problem(model, names, index, target, magnitude, has_phase, weight):
+    """Residual and analytic Jacobian (log-parameter space) of the fit.
+
+    The system is linear in k and c, so ``[K | Kb]`` and ``[C | Cb]`` are sums of unit
+    matrices times values; with A = K + jwC - w^2 M and Z = A^-1 (Kb + jwCb), a parameter p
+    of unit U moves Z by dZ/dp = A^-1 s (U_b - U Z), s = 1 for a stiffness, jw for a damping.
+    """
+    M, units = parameter_matrices(model)
+    n = M.shape[0]
+    masses = np.diag(M).copy()
+    freqs = index[0]
+    w = 2 * np.pi * freqs
+    jw = 1j * w[:, None]
+    stiffness = {link.k for link in model.links}
+    fixed = {kind: sum((model.params[p] * units[p] for p in units if (p in stiffness) == (kind == "k") and p not in names),
+                       np.zeros((n, n + 1))) for kind in "kc"}
+    U = np.array([units[p] for p in names])                  # (Q, n, n+1)
+    is_k = np.array([p in stiffness for p in names])
+    scale = np.where(is_k[None, :], 1.0 + 0j, jw)             # (F, Q)
+
+    def solve(u):
+        v = np.exp(u)
+        KK = fixed["k"] + np.tensordot(v * is_k, U, axes=1)
+        CC = fixed["c"] + np.tensordot(v * ~is_k, U, axes=1)
+        A = KK[None, :, :n] + jw[..., None] * CC[None, :, :n] - (w**2)[:, None, None] * M[None]
+        Z = np.linalg.solve(A, (KK[:, n][None] + jw * CC[:, n][None])[..., None])[..., 0]
+        return v, A, Z
+
+    def residual(u):
+        H = _rows(solve(u)[2], masses, index)
+        d = H - target
+        return np.concatenate([weight * np.where(has_phase, d.real, np.abs(H) - magnitude),
+                               weight * np.where(has_phase, d.imag, 0.0)])
+
+    def jacobian(u):
+        v, A, Z = solve(u)
+        UZ = np.einsum("qij,fj->fiq", U[:, :, :n], Z)          # (F, n, Q)
+        B = scale[:, None, :] * (U[:, :, n].T[None] - UZ)      # (F, n, Q)
+        dZ = np.linalg.solve(A, B) * v[None, None, :]          # d/d(log p)
+        _, inverse, col = index
+        dT = np.concatenate([dZ, np.einsum("i,fiq->fq", masses, dZ)[:, None, :]], axis=1)
+        dH = dT[inverse, col, :]                                # (R, Q)
+        H = _rows(Z, masses, index)
+        dmag = (np.conj(H)[:, None] * dH).real / np.maximum(np.abs(H), 1e-300)[:, None]
+        top = np.where(has_phase[:, None], dH.real, dmag)
+        bottom = np.where(has_phase[:, None], dH.imag, 0.0)
+        return np.vstack([weight[:, None] * top, weight[:, None] * bottom])
+
+    return residual, jacobian
+
+
+def _curves(model: LumpedModel, t: pd.DataFrame) -> pd.DataFrame:
+    H = _model_response(model, t)
+    cols = ["condition"] if "condition" in t.columns else []
+    out = t[["output", "frequency_hz", "magnitude", "phase_deg", *cols]].copy()
+    out["model_magnitude"] = np.abs(H)
+    out["model_phase_deg"] = np.rad2deg(np.angle(H))
+    return out[[*CURVE_COLUMNS, *cols]]
+
+
+def residual_by_band(curves: pd.DataFrame, bands_hz: Sequence[float] = DEFAULT_BANDS_HZ) -> pd.DataFrame:
+    """Residual r.m.s. per frequency band, output (and condition): RESIDUAL_COLUMNS."""
+    edges = np.asarray(bands_hz, dtype=float)
+    c = curves.copy()
+    band = np.searchsorted(edges, c["frequency_hz"].to_numpy(), side="right") - 1
+    c = c[(band >= 0) & (band < edges.size - 1)].assign(band=band[(band >= 0) & (band < edges.size - 1)])
+    dmag = c["model_magnitude"] - c["magnitude"]
+    dph = (c["model_phase_deg"] - c["phase_deg"] + 180.0) % 360.0 - 180.0
+    c = c.assign(e2=dmag**2, r2=(dmag / c["magnitude"].where(c["magnitude"] > 0)) ** 2, p2=dph**2)
+    keys = ["output", *(["condition"] if "condition" in c.columns else []), "band"]
+    rows = []
+    for key, g in c.groupby(keys, sort=True):
+        key = dict(zip(keys, key if isinstance(key, tuple) else (key,)))
+        b = int(key.pop("band"))
+        p2 = g["p2"].dropna()
+        rows.append({**key, "band_lo_hz": edges[b], "band_hi_hz": edges[b + 1], "n": len(g),
+                     "rms_magnitude_error": float(np.sqrt(g["e2"].mean())),
+                     "rms_relative_magnitude_error": float(np.sqrt(g["r2"].mean())),
+                     "rms_phase_error_deg": float(np.sqrt(p2.mean())) if len(p2) else float("nan")})
+    cols = list(RESIDUAL_COLUMNS[:1]) + (["condition"] if "condition" in c.columns else []) + list(RESIDUAL_COLUMNS[1:])
+    return pd.DataFrame(rows, columns=cols)

@@ -1,0 +1,383 @@
+"""Lumped-parameter vibration models: point masses and Kelvin-Voigt links, held as data.
+
+A model is a set of named masses and a list of links between named nodes; the node
+``"base"`` is the excitation (seat pan / floor, vertical displacement z0). Each link is a
+spring and a damper in parallel whose stiffness and damping are *named parameters*, so two
+links can share one value (the two hips of the 5-DOF model share k3, c3) and an
+identification can free any of them.
+
+Equation of motion, absolute coordinates z (n,):
+
+    M z'' + C z' + K z = Kb z0 + Cb z0'
+
+For base excitation the acceleration, velocity and displacement transmissibilities are all
+equal, z''/z0'' = z/z0 = (K - w^2 M + jw C)^-1 (Kb + jw Cb). The time response uses the
+relative coordinates x = z - z0 (every mass hangs on the base through some path, so
+K 1 = Kb and C 1 = Cb): M x'' + C x' + K x = -M 1 z0'', which needs only the seat
+acceleration, not its integral.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Iterable, Literal, Mapping
+
+import numpy as np
+from scipy import optimize, signal
+
+from skeletons.errors import VibrationError
+
+BASE = "base"
+
+#: defaults when a model does not state a parameter's bounds (N/m for k, N s/m for c)
+DEFAULT_K_BOUNDS = (0.0, 2.0e6)
+DEFAULT_C_BOUNDS = (0.0, 1.0e5)
+
+Quantity = Literal["displacement", "velocity", "acceleration"]
+
+
+@dataclass(frozen=True)
+class Link:
+    """A Kelvin-Voigt element between nodes ``a`` and ``b`` (a mass name or ``"base"``).
+
+    ``k`` and ``c`` name the model parameters (N/m, N s/m) that give its stiffness and damping.
+    """
+
+    a: str
+    b: str
+    k: str
+    c: str
+    label: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class LumpedModel:
+    """Masses (kg) and links between them; ``params`` holds every link's k and c values.
+
+    Parameters
+    ----------
+    masses : mapping name -> kg, in output order
+    links : the Kelvin-Voigt elements
+    params : mapping parameter name -> value (N/m or N s/m)
+    bounds : mapping parameter name -> (low, high) for identification; parameters not
+        listed get DEFAULT_K_BOUNDS / DEFAULT_C_BOUNDS by their initial letter
+    name : shown in messages
+    """
+
+    masses: Mapping[str, float]
+    links: tuple[Link, ...]
+    params: Mapping[str, float]
+    bounds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    name: str = "model"
+
+    def __post_init__(self) -> None:
+        masses = {str(k): float(v) for k, v in dict(self.masses).items()}
+        links = tuple(self.links)
+        params = {str(k): float(v) for k, v in dict(self.params).items()}
+        _check_topology(self.name, masses, links, params)
+        bounds = {p: _default_bounds(p) for p in _used_params(links)}
+        bounds.update({str(k): (float(v[0]), float(v[1])) for k, v in dict(self.bounds).items()})
+        object.__setattr__(self, "masses", MappingProxyType(masses))
+        object.__setattr__(self, "links", links)
+        object.__setattr__(self, "params", MappingProxyType(params))
+        object.__setattr__(self, "bounds", MappingProxyType(bounds))
+
+    # --- views -------------------------------------------------------------------------
+    @property
+    def mass_names(self) -> tuple[str, ...]:
+        return tuple(self.masses)
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return tuple(self.params)
+
+    @property
+    def total_mass_kg(self) -> float:
+        return float(sum(self.masses.values()))
+
+    # --- new models --------------------------------------------------------------------
+    def with_params(self, **changes: float) -> LumpedModel:
+        """A copy with some parameter values changed."""
+        unknown = sorted(set(changes) - set(self.params))
+        if unknown:
+            raise VibrationError(
+                f"{self.name}: unknown parameter(s) {', '.join(unknown)}. "
+                f"Known: {', '.join(self.params)}."
+            )
+        return LumpedModel(self.masses, self.links, {**self.params, **changes}, self.bounds, self.name)
+
+    def with_masses(self, **changes: float) -> LumpedModel:
+        """A copy with some masses changed (kg)."""
+        unknown = sorted(set(changes) - set(self.masses))
+        if unknown:
+            raise VibrationError(
+                f"{self.name}: unknown mass(es) {', '.join(unknown)}. Known: {', '.join(self.masses)}."
+            )
+        return LumpedModel({**self.masses, **changes}, self.links, self.params, self.bounds, self.name)
+
+    def augmented(
+        self,
+        *,
+        masses: Mapping[str, float] | None = None,
+        links: Iterable[Link] = (),
+        params: Mapping[str, float] | None = None,
+        bounds: Mapping[str, tuple[float, float]] | None = None,
+        drop_links: Iterable[str] = (),
+        name: str | None = None,
+    ) -> LumpedModel:
+        """A copy with extra masses, links and parameters (e.g. a cushion, a backrest).
+
+        ``drop_links`` removes existing links by label (to re-route a link through a new mass).
+        """
+        drop = set(drop_links)
+        kept = tuple(link for link in self.links if link.label not in drop or not link.label)
+        new_links = kept + tuple(links)
+        new_params = {**self.params, **dict(params or {})}
+        used = _used_params(new_links)
+        return LumpedModel(
+            {**self.masses, **dict(masses or {})},
+            new_links,
+            {p: v for p, v in new_params.items() if p in used},
+            {**{p: b for p, b in self.bounds.items() if p in used}, **dict(bounds or {})},
+            name or self.name,
+        )
+
+    # --- responses (the functions below do the work) -----------------------------------
+    def matrices(self) -> tuple[np.ndarray, ...]:
+        """``(M, C, K, Cb, Kb)``: (n, n) mass, damping, stiffness and (n,) base-input vectors."""
+        return system_matrices(self)
+
+    def transmissibility(self, freq_hz: np.ndarray) -> np.ndarray:
+        """Acceleration transmissibility mass / base, (F, n_masses) complex."""
+        return transmissibility(self, freq_hz)
+
+    def frequency_response(self, freq_hz: np.ndarray, quantity: Quantity = "acceleration") -> np.ndarray:
+        """Response per unit seat acceleration, (F, n) complex: m, m/s or m/s^2 per m/s^2."""
+        return frequency_response(self, freq_hz, quantity)
+
+    def apparent_mass(self, freq_hz: np.ndarray, through: Iterable[str] | None = None) -> np.ndarray:
+        """Force at the base / base acceleration, (F,) complex kg (``through``: link labels, e.g. seat)."""
+        return apparent_mass(self, freq_hz, through)
+
+    def resonances(self, fmin_hz: float = 0.5, fmax_hz: float = 30.0) -> dict[str, tuple[float, float]]:
+        """Mass name -> (frequency of the largest |transmissibility| in Hz, that peak)."""
+        return resonances(self, fmin_hz, fmax_hz)
+
+    def state_space(self) -> signal.StateSpace:
+        """Input seat acceleration (m/s^2), outputs absolute mass accelerations (m/s^2)."""
+        return state_space(self)
+
+    def time_response(self, t_s: np.ndarray, seat_accel_ms2: np.ndarray) -> np.ndarray:
+        """Mass accelerations (T, n) m/s^2 for a seat acceleration (T,), starting at rest."""
+        return time_response(self, t_s, seat_accel_ms2)
+
+
+def _default_bounds(param: str) -> tuple[float, float]:
+    return DEFAULT_C_BOUNDS if param.startswith("c") else DEFAULT_K_BOUNDS
+
+
+def _used_params(links: Iterable[Link]) -> set[str]:
+    return {p for link in links for p in (link.k, link.c)}
+
+
+def _check_topology(name: str, masses: dict, links: tuple, params: dict) -> None:
+    if not masses:
+        raise VibrationError(f"{name}: the model has no masses. Give at least one mass.")
+    if BASE in masses:
+        raise VibrationError(f"{name}: '{BASE}' is the excitation node, not a mass. Rename the mass.")
+    for m, kg in masses.items():
+        if not np.isfinite(kg) or kg <= 0:
+            raise VibrationError(f"{name}: mass '{m}' = {kg} kg. Masses must be positive and finite.")
+    nodes = set(masses) | {BASE}
+    for link in links:
+        if not isinstance(link, Link):
+            raise VibrationError(f"{name}: {link!r} is not a Link. Build links with Link(a, b, k, c).")
+        for end in (link.a, link.b):
+            if end not in nodes:
+                raise VibrationError(
+                    f"{name}: link {link.k}/{link.c} ends at '{end}', which is neither a mass "
+                    f"({', '.join(masses)}) nor '{BASE}'. Add the mass or fix the link."
+                )
+        if link.a == link.b:
+            raise VibrationError(f"{name}: link {link.k}/{link.c} joins '{link.a}' to itself. Join two nodes.")
+    missing = sorted(_used_params(links) - set(params))
+    if missing:
+        raise VibrationError(f"{name}: no value for parameter(s) {', '.join(missing)}. Add them to params.")
+    for p in _used_params(links):
+        v = params[p]
+        if not np.isfinite(v) or v < 0:
+            raise VibrationError(f"{name}: {p} = {v}. Stiffness and damping must be finite and >= 0.")
+    # every mass must reach the base, else the model has a free rigid-body mode
+    reached, frontier = {BASE}, [BASE]
+    while frontier:
+        node = frontier.pop()
+        for link in links:
+            for a, b in ((link.a, link.b), (link.b, link.a)):
+                if a == node and b not in reached:
+                    reached.add(b)
+                    frontier.append(b)
+    floating = [m for m in masses if m not in reached]
+    if floating:
+        raise VibrationError(
+            f"{name}: mass(es) {', '.join(floating)} are not linked to '{BASE}' through any path. "
+            "Add a link so every mass is supported."
+        )
+
+
+def parameter_matrices(model: LumpedModel) -> tuple[np.ndarray, dict[str, tuple[np.ndarray, np.ndarray]]]:
+    """``M`` and, per parameter, its unit contribution to ``[K | Kb]`` (or ``[C | Cb]``), (n, n+1).
+
+    The system is linear in k and c, so ``K = sum_p value_p * unit_p`` (identification uses this
+    to re-assemble quickly).
+    """
+    names = model.mass_names
+    index = {m: i for i, m in enumerate(names)}
+    n = len(names)
+    units: dict[str, np.ndarray] = {p: np.zeros((n, n + 1)) for p in _used_params(model.links)}
+    for link in model.links:
+        ends = [index.get(link.a), index.get(link.b)]
+        for p in (link.k, link.c):
+            u = units[p]
+            for i, j in (ends, ends[::-1]):
+                if i is None:
+                    continue
+                u[i, i] += 1.0
+                u[i, n if j is None else j] -= 1.0  # column n: the base input (sign flipped below)
+    for u in units.values():
+        u[:, n] *= -1.0
+    M = np.diag([model.masses[m] for m in names])
+    return M, units
+
+
+def system_matrices(model: LumpedModel) -> tuple[np.ndarray, ...]:
+    """``(M, C, K, Cb, Kb)`` of ``M z'' + C z' + K z = Kb z0 + Cb z0'``."""
+    M, units = parameter_matrices(model)
+    n = M.shape[0]
+    KK = sum((model.params[lk] * units[lk] for lk in {link.k for link in model.links}), np.zeros((n, n + 1)))
+    CC = sum((model.params[lc] * units[lc] for lc in {link.c for link in model.links}), np.zeros((n, n + 1)))
+    return M, CC[:, :n], KK[:, :n], CC[:, n], KK[:, n]
+
+
+def response_of(M: np.ndarray, C: np.ndarray, K: np.ndarray, Cb: np.ndarray, Kb: np.ndarray,
+                freq_hz: np.ndarray) -> np.ndarray:
+    """z / z0 for assembled matrices, (F, n) complex."""
+    jw = 2j * np.pi * np.asarray(freq_hz, dtype=float)[:, None, None]
+    A = K[None] + jw * C[None] + jw**2 * M[None]
+    rhs = Kb[None, :, None] + jw * Cb[None, :, None]
+    return np.linalg.solve(A, rhs)[..., 0]
+
+
+def _freq(freq_hz: np.ndarray) -> np.ndarray:
+    f = np.atleast_1d(np.asarray(freq_hz, dtype=float))
+    if f.ndim != 1 or not np.all(np.isfinite(f)) or np.any(f < 0):
+        raise VibrationError(
+            f"frequencies: expected a 1-D array of finite values >= 0 Hz, got shape {f.shape} "
+            f"with range {np.nanmin(f) if f.size else 'empty'}..{np.nanmax(f) if f.size else ''}. Pass Hz."
+        )
+    return f
+
+
+def transmissibility(model: LumpedModel, freq_hz: np.ndarray) -> np.ndarray:
+    """z_i / z0 (= z_i'' / z0''), (F, n) complex, vectorised over frequency."""
+    return response_of(*system_matrices(model), _freq(freq_hz))
+
+
+def frequency_response(model: LumpedModel, freq_hz: np.ndarray, quantity: Quantity = "acceleration") -> np.ndarray:
+    """Absolute displacement, velocity or acceleration per unit seat acceleration, (F, n).
+
+    The displacement and velocity responses are infinite at 0 Hz (a constant seat
+    acceleration moves the body without bound); they come out as ``inf``/``nan`` there.
+    """
+    power = {"displacement": 2, "velocity": 1, "acceleration": 0}
+    if quantity not in power:
+        raise VibrationError(f"quantity={quantity!r} is unknown. Use {', '.join(power)}.")
+    f = _freq(freq_hz)
+    T = transmissibility(model, f)
+    if power[quantity] == 0:
+        return T
+    jw = 2j * np.pi * f[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return T / jw ** power[quantity]
+
+
+def apparent_mass(model: LumpedModel, freq_hz: np.ndarray, through: Iterable[str] | None = None) -> np.ndarray:
+    """Dynamic force into the base / base acceleration, (F,) complex kg.
+
+    All base links (default): sum_i m_i T_i. ``through``: only the base links with these
+    labels (e.g. ``["seat"]`` for a seat-pan force plate): sum (k + jw c)(1 - T_i) / (jw)^2,
+    which tends to the static share of the weight those links carry, k (K^-1 M 1)_i, at 0 Hz.
+    """
+    f = _freq(freq_hz)
+    T = transmissibility(model, f)
+    names = model.mass_names
+    if through is None:
+        return T @ np.array([model.masses[n] for n in names])
+    labels = set(through)
+    base_links = [lk for lk in model.links if BASE in (lk.a, lk.b)]
+    unknown = sorted(labels - {lk.label for lk in base_links})
+    if unknown:
+        raise VibrationError(
+            f"{model.name}: no base link labelled {', '.join(unknown)} "
+            f"(base links: {', '.join(lk.label or '?' for lk in base_links)}). Use those labels."
+        )
+    M, _, K, _, _ = system_matrices(model)
+    static = np.linalg.solve(K, np.diag(M))  # sag per unit gravity, m per m/s^2
+    jw = 2j * np.pi * f
+    out = np.zeros(f.size, dtype=complex)
+    for lk in base_links:
+        if lk.label in labels:
+            i = names.index(lk.a if lk.b == BASE else lk.b)
+            k, c = model.params[lk.k], model.params[lk.c]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                dynamic = (k + jw * c) * (1.0 - T[:, i]) / jw**2
+            out += np.where(f > 0, dynamic, k * static[i])
+    return out
+
+
+def resonances(model: LumpedModel, fmin_hz: float = 0.5, fmax_hz: float = 30.0) -> dict[str, tuple[float, float]]:
+    """Largest |transmissibility| per mass in [fmin, fmax]: name -> (freq_hz, peak)."""
+    if not 0 <= fmin_hz < fmax_hz:
+        raise VibrationError(f"resonances: need 0 <= fmin < fmax, got {fmin_hz}..{fmax_hz} Hz.")
+    grid = np.geomspace(max(fmin_hz, 1e-3), fmax_hz, 801)
+    mag = np.abs(transmissibility(model, grid))
+    out = {}
+    for i, name in enumerate(model.mass_names):
+        j = int(np.argmax(mag[:, i]))
+        lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)]
+        res = optimize.minimize_scalar(
+            lambda f: -abs(transmissibility(model, [f])[0, i]), bounds=(lo, hi), method="bounded",
+            options={"xatol": 1e-4},
+        )
+        f_peak, peak = (float(res.x), float(-res.fun)) if -res.fun >= mag[j, i] else (float(grid[j]), float(mag[j, i]))
+        out[name] = (f_peak, peak)
+    return out
+
+
+def state_space(model: LumpedModel) -> signal.StateSpace:
+    """State [x, x'] with x = z - z0; input z0'' (m/s^2); outputs z'' (m/s^2) per mass."""
+    M, C, K, _, _ = system_matrices(model)
+    n = M.shape[0]
+    Minv = np.diag(1.0 / np.diag(M))
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ C]])
+    B = np.concatenate([np.zeros(n), -np.ones(n)])[:, None]
+    Cout = np.hstack([-Minv @ K, -Minv @ C])
+    return signal.StateSpace(A, B, Cout, np.zeros((n, 1)))
+
+
+def time_response(model: LumpedModel, t_s: np.ndarray, seat_accel_ms2: np.ndarray) -> np.ndarray:
+    """Absolute mass accelerations (T, n) for a seat acceleration sampled at ``t_s`` (T,)."""
+    t = np.asarray(t_s, dtype=float)
+    a = np.asarray(seat_accel_ms2, dtype=float)
+    if t.ndim != 1 or a.shape != t.shape or t.size < 2:
+        raise VibrationError(
+            f"time_response: t_s and seat_accel_ms2 must be 1-D of the same length >= 2, "
+            f"got {t.shape} and {a.shape}."
+        )
+    dt = np.diff(t)
+    if not np.all(np.isfinite(a)) or not np.all(dt > 0) or np.ptp(dt) > 1e-6 * dt.mean():
+        raise VibrationError(
+            "time_response: need finite accelerations on a uniform, increasing time base. "
+            "Resample the signal first."
+        )
+    _, y, _ = signal.lsim(state_space(model), a, t - t[0])
+    return np.asarray(y).reshape(t.size, -1)

@@ -1,0 +1,316 @@
+"""Build a subject's seated skeleton as a Pinocchio model.
+
+Geometry (all frames aligned with the lab at q = 0, standing: x forward, y left, z up):
+
+- ``pelvis`` (free flyer) has its origin at the mid hip joint centres; the lumbar joint sits
+  at L5/S1, the thorax joint at the xiphoid level (de Leva XYPH), the neck joint at C7/T1,
+  the shoulders at the glenohumeral centres. Limbs hang along -z; the foot points along +x.
+- Lengths come from ``segment_table`` (de Leva 1996 or Shan & Bohn 2003), times the
+  segment's personalisation factor ``scale[segment]``; landmark offsets from
+  ``data/markers/landmarks.csv`` (fractions of stature, scaled with their segment).
+- Every degree of freedom is one revolute joint ``<joint>_<dof>`` so limits are per angle and
+  the URDF export is one-to-one. Joint groups put flexion first (ISB order flexion ->
+  ab/adduction -> rotation), so their singularity needs 90 deg of ab/adduction, far from a
+  seated hip flexed by 90 deg (reference/viewer.md section 0.6).
+- Inertia: ``I = m diag(rg_sagittal^2, rg_transverse^2, rg_longitudinal^2)`` about the COM
+  in the segment frame (x = antero-posterior, y = medio-lateral, z = long axis); for the foot
+  the long axis is x: ``diag(rg_long^2, rg_trans^2, rg_sag^2)``.
+"""
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+import pinocchio as pin
+
+from .anthropometry import SEGMENTS, segment_table
+from .datafiles import data_path
+from .errors import SkeletonError
+from .skeleton import Skeleton
+from .types import Subject
+
+SIDES = ("l", "r")
+#: direction of each segment's long axis from its proximal joint (standing reference posture)
+_AXIS = {"pelvis": (0, 0, 1), "lumbar": (0, 0, 1), "thorax": (0, 0, 1), "head": (0, 0, 1), "foot": (1, 0, 0)}
+_LIMB_AXIS = (0, 0, -1)
+#: allowed personalisation scale factors (fraction of the anthropometric length)
+SCALE_RANGE = (0.8, 1.2)
+
+#: joint groups: (joint, parent segment, child segment, dofs) with dofs =
+#: (dof, rotation axis for the LEFT side, lower deg, upper deg, neutral seated deg);
+#: the right side mirrors the axis (x and z components change sign). Flexion is first.
+JOINT_TABLE: tuple[tuple[str, str, str, tuple[tuple[str, tuple[int, int, int], float, float, float], ...]], ...] = (
+    ("lumbar", "pelvis", "lumbar", (
+        ("flexion", (0, 1, 0), -30.0, 60.0, 0.0),
+        ("bending", (1, 0, 0), -30.0, 30.0, 0.0),
+        ("rotation", (0, 0, 1), -30.0, 30.0, 0.0))),
+    ("thorax", "lumbar", "thorax", (
+        ("flexion", (0, 1, 0), -30.0, 45.0, 0.0),
+        ("bending", (1, 0, 0), -30.0, 30.0, 0.0),
+        ("rotation", (0, 0, 1), -35.0, 35.0, 0.0))),
+    ("neck", "thorax", "head", (
+        ("flexion", (0, 1, 0), -60.0, 70.0, 0.0),
+        ("bending", (1, 0, 0), -45.0, 45.0, 0.0),
+        ("rotation", (0, 0, 1), -80.0, 80.0, 0.0))),
+    ("shoulder_{s}", "thorax", "upper_arm_{s}", (
+        ("flexion", (0, -1, 0), -60.0, 180.0, 20.0),
+        ("abduction", (1, 0, 0), -30.0, 150.0, 5.0),
+        ("rotation", (0, 0, -1), -90.0, 100.0, 0.0))),
+    ("elbow_{s}", "upper_arm_{s}", "forearm_{s}", (
+        ("flexion", (0, -1, 0), -5.0, 155.0, 70.0),
+        ("pronation", (0, 0, -1), -90.0, 90.0, 0.0))),
+    ("wrist_{s}", "forearm_{s}", "hand_{s}", (
+        ("flexion", (-1, 0, 0), -80.0, 80.0, 0.0),
+        ("deviation", (0, 1, 0), -30.0, 45.0, 0.0))),
+    ("hip_{s}", "pelvis", "thigh_{s}", (
+        ("flexion", (0, -1, 0), -30.0, 135.0, 90.0),
+        ("abduction", (1, 0, 0), -30.0, 70.0, 5.0),
+        ("rotation", (0, 0, -1), -50.0, 50.0, 0.0))),
+    ("knee_{s}", "thigh_{s}", "shank_{s}", (
+        ("flexion", (0, 1, 0), -5.0, 155.0, 80.0),)),
+    ("ankle_{s}", "shank_{s}", "foot_{s}", (
+        ("flexion", (0, -1, 0), -55.0, 40.0, -10.0),
+        ("inversion", (-1, 0, 0), -35.0, 35.0, 0.0))),
+)
+
+#: where each joint group sits in its parent: (along parent axis, x_h, y_h, z_h) as in landmarks.csv
+_JOINT_PLACE = {
+    "lumbar": (0.0, -0.020, 0.0, 0.050),  # L5/S1, behind and above the mid hip joint centres
+    "neck": (1.0, 0.0, 0.0, 0.020),  # C7/T1 above the jugular notch level
+    "shoulder_{s}": (1.0, 0.0, 0.100, -0.020),  # glenohumeral centre
+    "hip_{s}": (0.0, 0.0, 0.0504, 0.0),  # Bell 1990 with PW = 0.14 H
+    "elbow_{s}": (1.0, 0.0, 0.0, 0.0),
+    "wrist_{s}": (1.0, 0.0, 0.0, 0.0),
+    "knee_{s}": (1.0, 0.0, 0.0, 0.0),
+    "ankle_{s}": (1.0, 0.0, 0.0, 0.0),
+}
+#: the foot's proximal joint (ankle) sits this far in front of the heel, fraction of foot length
+_ANKLE_FROM_HEEL = 0.20
+#: ankle joint height above the floor in standing, fraction of stature (Drillis & Contini 0.039)
+_ANKLE_HEIGHT_H = 0.039
+#: pelvis origin height in the neutral seated posture, fraction of stature
+_SEATED_HIP_HEIGHT_H = 0.30
+
+
+def _kind(segment: str) -> str:
+    return segment[:-2] if segment[-2:] in ("_l", "_r") else segment
+
+
+def _side_of(segment: str) -> str | None:
+    return segment[-1] if segment[-2:] in ("_l", "_r") else None
+
+
+def _expand(text: str, side: str) -> str:
+    return text.replace("{S}", side.upper()).replace("{s}", side)
+
+
+def _mirror_axis(axis: Sequence[float], side: str | None) -> np.ndarray:
+    a = np.asarray(axis, float)
+    return a * np.array([-1.0, 1.0, -1.0]) if side == "r" else a
+
+
+def _mirror_point(p: Sequence[float], side: str | None) -> np.ndarray:
+    p = np.asarray(p, float)
+    return p * np.array([1.0, -1.0, 1.0]) if side == "r" else p
+
+
+def read_landmarks() -> pd.DataFrame:
+    """``data/markers/landmarks.csv`` with the {S}/{s} rows expanded per side (side column added)."""
+    table = pd.read_csv(data_path("markers", "landmarks.csv"), skiprows=1)
+    rows = []
+    for row in table.to_dict("records"):
+        sided = "{S}" in row["name"] or "{s}" in row["name"]
+        for side in SIDES if sided else (None,):
+            r = dict(row)
+            if side is not None:
+                r["name"], r["segment"] = _expand(r["name"], side), _expand(r["segment"], side)
+                r["y_h"] = -r["y_h"] if side == "r" else r["y_h"]
+            r["side"] = side
+            rows.append(r)
+    return pd.DataFrame(rows)
+
+
+def _axis(segment: str) -> np.ndarray:
+    return np.asarray(_AXIS.get(_kind(segment), _LIMB_AXIS), float)
+
+
+def _segment_point(segment: str, along: float, offset_h: Sequence[float], lengths: Mapping[str, float],
+                   h: float, scale: Mapping[str, float]) -> np.ndarray:
+    """A point in a segment's frame: ``along`` its length plus an offset in stature units, scaled."""
+    return scale[segment] * (_axis(segment) * along * lengths[segment] + h * np.asarray(offset_h, float))
+
+
+def _check_scale(scale: Mapping[str, float] | None, where: str) -> dict[str, float]:
+    out = {s: 1.0 for s in SEGMENTS}
+    for seg, f in (scale or {}).items():
+        if seg not in out:
+            raise SkeletonError(f"{where}: scale names unknown segment {seg!r}. Use one of {', '.join(SEGMENTS)}.")
+        lo, hi = SCALE_RANGE
+        if not (np.isfinite(f) and lo - 1e-9 <= f <= hi + 1e-9):
+            raise SkeletonError(
+                f"{where}: scale[{seg!r}]={f} is outside {lo}-{hi} of the anthropometric length. "
+                "Check the static trial's markers or the subject's stature."
+            )
+        out[seg] = float(f)
+    return out
+
+
+def _kinematic_lengths(table: pd.DataFrame, h: float) -> dict[str, float]:
+    """Distance from each segment's proximal joint to its distal joint (or tip), m, unscaled.
+
+    The lumbar body spans L5/S1 to the xiphoid level, so it takes the part of de Leva's lower
+    trunk above L5/S1; the pelvis keeps its full length for its landmarks.
+    """
+    lengths = table["length_m"].to_dict()
+    lengths["lumbar"] = lengths["pelvis"] + lengths["lumbar"] - _JOINT_PLACE["lumbar"][3] * h
+    return lengths
+
+
+def _com(segment: str, rows: Mapping[str, Mapping[str, float]], h: float) -> np.ndarray:
+    """COM in the segment frame, unscaled (de Leva distance from the proximal end)."""
+    kind, com = _kind(segment), float(rows[segment]["com_m"])
+    if kind == "lumbar":  # de Leva middle trunk COM is measured up from the omphalion
+        return np.array([0.0, 0.0, rows["pelvis"]["length_m"] + com - _JOINT_PLACE["lumbar"][3] * h])
+    if kind == "foot":  # measured from the heel
+        length = float(rows[segment]["length_m"])
+        return np.array([com - _ANKLE_FROM_HEEL * length, 0.0, -0.5 * _ANKLE_HEIGHT_H * h])
+    return _axis(segment) * com
+
+
+def _inertia(segment: str, rows: Mapping[str, Mapping[str, float]], h: float, f: float) -> pin.Inertia:
+    row = rows[segment]
+    rg = f * np.array([row["rg_sagittal_m"], row["rg_transverse_m"], row["rg_longitudinal_m"]])
+    if _kind(segment) == "foot":
+        rg = rg[[2, 1, 0]]
+    mass = float(row["mass_kg"])
+    return pin.Inertia(mass, f * _com(segment, rows, h), np.diag(mass * rg**2))
+
+
+def _joint_groups() -> list[tuple[str, str, str, tuple]]:
+    """JOINT_TABLE with sides expanded, in tree order (parents before children)."""
+    out = []
+    for name, parent, child, dofs in JOINT_TABLE:
+        for side in SIDES if "{s}" in name else (None,):
+            if side is None:
+                out.append((name, parent, child, dofs, None, name))
+            else:
+                out.append((_expand(name, side), _expand(parent, side), _expand(child, side), dofs, side, name))
+    return out
+
+
+def _joint_origin(template: str, parent: str, side: str | None, lengths, h, scale) -> np.ndarray:
+    """Where a joint group sits in its parent's frame, m (the thorax joint ends the lumbar body)."""
+    if template == "thorax":
+        return scale[parent] * np.array([0.0, 0.0, lengths["lumbar"]])
+    along, *off = _JOINT_PLACE[template]
+    return _segment_point(parent, along, _mirror_point(off, side), lengths, h, scale)
+
+
+def build_skeleton(
+    subject: Subject,
+    *,
+    scale: Mapping[str, float] | None = None,
+    marker_offsets: Mapping[str, tuple[str, Sequence[float]]] | None = None,
+) -> Skeleton:
+    """Build the seated skeleton of ``subject``.
+
+    Parameters
+    ----------
+    subject : Subject
+    scale : mapping segment -> factor, optional
+        Personalised length factors (``SCALE_RANGE``); missing segments keep 1.
+    marker_offsets : mapping marker -> (segment, (3,) position in the segment frame, m), optional
+        Personalised marker positions; they replace the landmark table's position of a canonical
+        marker or add a marker (a cluster marker registered by ``posture.scale``).
+
+    Returns
+    -------
+    Skeleton
+
+    Raises
+    ------
+    SkeletonError
+        A scale factor outside ``SCALE_RANGE``, or an offset on an unknown segment.
+    """
+    return build_from_tables(subject, segment_table(subject), read_landmarks(), scale=scale, marker_offsets=marker_offsets)
+
+
+def build_from_tables(
+    subject: Subject,
+    table: pd.DataFrame,
+    landmarks: pd.DataFrame,
+    *,
+    scale: Mapping[str, float] | None = None,
+    marker_offsets: Mapping[str, tuple[str, Sequence[float]]] | None = None,
+) -> Skeleton:
+    """``build_skeleton`` from an already read segment table and landmark table (for loops that rebuild)."""
+    where = subject.name
+    scale = _check_scale(scale, where)
+    h = subject.stature_m
+    lengths = _kinematic_lengths(table, h)
+    rows = table.to_dict("index")
+
+    model = pin.Model()
+    model.name = subject.name
+    pelvis = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "pelvis")
+    body_joint = {"pelvis": pelvis}
+    model.appendBodyToJoint(pelvis, _inertia("pelvis", rows, h, scale["pelvis"]), pin.SE3.Identity())
+    lower, upper, neutral = [-10.0, -10.0, -10.0, -1.0, -1.0, -1.0, -1.0], [10.0] * 3 + [1.0] * 4, {}
+    joints: dict[str, tuple[int, ...]] = {}
+    joint_segments: dict[str, str] = {}
+    for name, parent, child, dofs, side, template in _joint_groups():
+        parent_id = body_joint[parent]
+        placement = pin.SE3(np.eye(3), _joint_origin(template, parent, side, lengths, h, scale))
+        idx = []
+        for dof, axis, lo, hi, q0 in dofs:
+            jid = model.addJoint(parent_id, pin.JointModelRevoluteUnaligned(_mirror_axis(axis, side)), placement, f"{name}_{dof}")
+            idx.append(model.joints[jid].idx_q)
+            lower.append(np.radians(lo))
+            upper.append(np.radians(hi))
+            neutral[f"{name}_{dof}"] = np.radians(q0)
+            parent_id, placement = jid, pin.SE3.Identity()
+        model.appendBodyToJoint(parent_id, _inertia(child, rows, h, scale[child]), pin.SE3.Identity())
+        body_joint[child] = parent_id
+        joints[name], joint_segments[name] = tuple(idx), child
+    model.lowerPositionLimit = np.array(lower)
+    model.upperPositionLimit = np.array(upper)
+    for seg in SEGMENTS:
+        model.addFrame(pin.Frame(seg, body_joint[seg], pin.SE3.Identity(), pin.FrameType.BODY))
+
+    marker_frames, centre_frames, marker_segments = {}, {}, {}
+    offsets = dict(marker_offsets or {})
+    for row in landmarks.itertuples(index=False):
+        seg = row.segment
+        p = _segment_point(seg, row.along, (row.x_h, row.y_h, row.z_h), lengths, h, scale)
+        if row.kind == "landmark":
+            if row.name in offsets:
+                seg, p = offsets.pop(row.name)
+            marker_frames[row.name] = _add_frame(model, row.name, seg, p, body_joint, where)
+            marker_segments[row.name] = seg
+        else:
+            centre_frames[row.name] = _add_frame(model, f"jc_{row.name}", seg, p, body_joint, where)
+    for marker, (seg, p) in offsets.items():
+        marker_frames[marker] = _add_frame(model, marker, seg, p, body_joint, where)
+        marker_segments[marker] = seg
+
+    q0 = pin.neutral(model)
+    q0[2] = _SEATED_HIP_HEIGHT_H * h
+    for jid in range(2, model.njoints):
+        q0[model.joints[jid].idx_q] = neutral[model.names[jid]]
+    return Skeleton(
+        model=model, subject=subject, segments=table, marker_frames=marker_frames,
+        joint_centre_frames=centre_frames, marker_segments=marker_segments, joints=joints,
+        joint_segments=joint_segments, scale=scale, neutral=q0,
+    )
+
+
+def _add_frame(model: pin.Model, name: str, segment: str, p: Sequence[float], body_joint: Mapping[str, int], where: str) -> int:
+    if segment not in body_joint:
+        raise SkeletonError(
+            f"{where}: marker {name!r} is placed on unknown segment {segment!r}. Use one of {', '.join(SEGMENTS)}."
+        )
+    p = np.asarray(p, float)
+    if p.shape != (3,) or not np.isfinite(p).all():
+        raise SkeletonError(f"{where}: marker {name!r} offset {p.tolist()} is not 3 finite numbers (m).")
+    return model.addFrame(pin.Frame(name, body_joint[segment], pin.SE3(np.eye(3), p), pin.FrameType.OP_FRAME))

@@ -1,0 +1,150 @@
+"""Export a Skeleton: URDF (with trimesh capsule meshes per segment) and GLB.
+
+Pure functions: they return strings and bytes, the caller writes the files.
+
+- ``to_urdf(skeleton)``: one link per segment, a massless link between the revolute joints
+  of a multi-DOF joint, one fixed-joint link per marker and joint-centre frame (Pinocchio's
+  URDF parser turns them back into frames), inertias from the skeleton. The free-flyer pelvis
+  is not in the file: load it with ``pin.buildModelFromXML(text, pin.JointModelFreeFlyer())``.
+- ``segment_meshes(skeleton)``: ``{"meshes/<segment>.stl": bytes}``, the capsules the URDF names.
+- ``to_glb(skeleton, q)``: the capsules posed at ``q``, as a binary glTF scene.
+"""
+from __future__ import annotations
+
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+import pinocchio as pin
+import trimesh
+
+from .anthropometry import SEGMENTS
+from .skeleton import Skeleton
+
+__all__ = ["to_urdf", "segment_meshes", "to_glb", "MESH_DIR"]
+
+MESH_DIR = "meshes"
+#: body density used to size the capsules, kg/m^3
+DENSITY_KG_M3 = 1000.0
+#: capsule end points per segment kind: joint-centre frames (None = segment origin,
+#: "next" = the child joint's placement)
+_CAPSULE_ENDS = {
+    "pelvis": ("hip_r", "hip_l"), "lumbar": (None, "next"), "thorax": (None, "c7"), "head": (None, "head_vertex"),
+    "upper_arm": (None, "elbow"), "forearm": (None, "wrist"), "hand": (None, "mcp"),
+    "thigh": (None, "knee"), "shank": (None, "ankle"), "foot": ("heel", "toe"),
+}
+
+
+def _kind_side(segment: str) -> tuple[str, str | None]:
+    return (segment[:-2], segment[-1]) if segment[-2:] in ("_l", "_r") else (segment, None)
+
+
+def _segment_joint(skeleton: Skeleton, segment: str) -> int:
+    model = skeleton.model
+    return int(model.frames[model.getFrameId(segment)].parentJoint)
+
+
+def _capsule_ends(skeleton: Skeleton, segment: str) -> tuple[np.ndarray, np.ndarray]:
+    """Capsule axis end points in the segment's frame, m."""
+    model = skeleton.model
+    kind, side = _kind_side(segment)
+    jid = _segment_joint(skeleton, segment)
+
+    def point(name: str | None) -> np.ndarray:
+        if name is None:
+            return np.zeros(3)
+        if name == "next":
+            child = next(j for j in range(1, model.njoints) if model.parents[j] == jid)
+            return np.array(model.jointPlacements[child].translation)
+        full = name if name in skeleton.joint_centre_frames else f"{name}_{side}"
+        return np.array(model.frames[skeleton.joint_centre_frames[full]].placement.translation)
+
+    a, b = _CAPSULE_ENDS[kind]
+    return point(a), point(b)
+
+
+def _capsule(skeleton: Skeleton, segment: str) -> trimesh.Trimesh:
+    """A capsule of the segment's mass at DENSITY_KG_M3 along its axis, in the segment frame."""
+    a, b = _capsule_ends(skeleton, segment)
+    length = max(float(np.linalg.norm(b - a)), 1e-3)
+    mass = float(skeleton.segments.loc[segment, "mass_kg"])
+    radius = float(np.clip(np.sqrt(mass / (DENSITY_KG_M3 * np.pi * length)), 0.01, 0.45 * length + 0.01))
+    mesh = trimesh.creation.capsule(height=max(length - 2 * radius, 1e-4), radius=radius, count=[12, 12])
+    T = trimesh.geometry.align_vectors([0.0, 0.0, 1.0], (b - a) / length)
+    T[:3, 3] = 0.5 * (a + b)
+    mesh.apply_transform(T)
+    return mesh
+
+
+def segment_meshes(skeleton: Skeleton) -> dict[str, bytes]:
+    """STL bytes of each segment capsule, keyed by the path the URDF uses (``meshes/thigh_l.stl``)."""
+    return {f"{MESH_DIR}/{seg}.stl": _capsule(skeleton, seg).export(file_type="stl") for seg in SEGMENTS}
+
+
+def _fmt(v) -> str:
+    return " ".join(f"{float(x):.9g}" for x in np.ravel(v))
+
+
+def _origin(placement: pin.SE3) -> str:
+    rpy = pin.rpy.matrixToRpy(placement.rotation)
+    return f'<origin xyz="{_fmt(placement.translation)}" rpy="{_fmt(rpy)}"/>'
+
+
+def _inertial(inertia: pin.Inertia) -> str:
+    I = inertia.inertia
+    return (f'<inertial><origin xyz="{_fmt(inertia.lever)}" rpy="0 0 0"/><mass value="{inertia.mass:.9g}"/>'
+            f'<inertia ixx="{I[0, 0]:.9g}" ixy="{I[0, 1]:.9g}" ixz="{I[0, 2]:.9g}" iyy="{I[1, 1]:.9g}" '
+            f'iyz="{I[1, 2]:.9g}" izz="{I[2, 2]:.9g}"/></inertial>')
+
+
+def to_urdf(skeleton: Skeleton, *, mesh_dir: str = MESH_DIR) -> str:
+    """The skeleton as URDF text (free-flyer root omitted; meshes under ``mesh_dir``)."""
+    model = skeleton.model
+    segment_of_joint = {_segment_joint(skeleton, seg): seg for seg in SEGMENTS}
+    link_of_joint = {1: "pelvis"}
+    lines = [f"<robot name={quoteattr(model.name or skeleton.name)}>"]
+
+    def link(name: str, jid: int | None) -> None:
+        body = ""
+        if jid is not None and jid in segment_of_joint:
+            seg = segment_of_joint[jid]
+            mesh = f'<geometry><mesh filename={quoteattr(f"{mesh_dir}/{seg}.stl")}/></geometry>'
+            body = f"{_inertial(model.inertias[jid])}<visual>{mesh}</visual><collision>{mesh}</collision>"
+        lines.append(f"<link name={quoteattr(name)}>{body}</link>")
+
+    link("pelvis", 1)
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    for jid in range(2, model.njoints):
+        name = model.names[jid]
+        child = segment_of_joint.get(jid, f"{name}_link")
+        link_of_joint[jid] = child
+        link(child, jid)
+        iq = model.joints[jid].idx_q
+        axis = model.joints[jid].extract().axis
+        lines.append(
+            f'<joint name={quoteattr(name)} type="revolute"><parent link={quoteattr(link_of_joint[model.parents[jid]])}/>'
+            f"<child link={quoteattr(child)}/>{_origin(model.jointPlacements[jid])}<axis xyz=\"{_fmt(axis)}\"/>"
+            f'<limit lower="{lo[iq]:.9g}" upper="{hi[iq]:.9g}" effort="1000" velocity="20"/></joint>'
+        )
+    fixed = list(skeleton.marker_frames.items()) + [(model.frames[f].name, f) for f in skeleton.joint_centre_frames.values()]
+    for name, fid in fixed:
+        frame = model.frames[fid]
+        lines.append(f"<link name={quoteattr(name)}/>")
+        lines.append(
+            f'<joint name={quoteattr(name + "_fixed")} type="fixed"><parent link={quoteattr(link_of_joint[int(frame.parentJoint)])}/>'
+            f"<child link={quoteattr(name)}/>{_origin(frame.placement)}</joint>"
+        )
+    lines.append("</robot>")
+    return "\n".join(lines)
+
+
+def to_glb(skeleton: Skeleton, q: np.ndarray) -> bytes:
+    """Binary glTF of the segment capsules posed at ``q`` (nq,), lab frame, m."""
+    model = skeleton.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, skeleton.check_q(q))
+    scene = trimesh.Scene()
+    for seg in SEGMENTS:
+        mesh = _capsule(skeleton, seg)
+        mesh.apply_transform(data.oMf[model.getFrameId(seg)].homogeneous)
+        scene.add_geometry(mesh, node_name=seg, geom_name=seg)
+    return scene.export(file_type="glb")

@@ -1,0 +1,93 @@
+"""Skeleton: a Pinocchio model of a seated human with its marker and joint-centre frames."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+import pandas as pd
+import pinocchio as pin
+
+from .errors import SkeletonError
+from .types import Subject
+
+
+@dataclass(frozen=True, eq=False)  # eq=False: pin.Model and DataFrame have no single-bool ==
+class Skeleton:
+    """A subject's skeleton. Built by ``skeletons.build_skeleton``; never mutated.
+
+    Attributes
+    ----------
+    model : pin.Model
+        Free-flyer pelvis (q[:7] = xyz m, quaternion xyzw) then one revolute joint per degree
+        of freedom, named ``<joint>_<dof>`` (``hip_l_flexion``, ``knee_r_flexion``, ...).
+    subject : Subject
+    segments : DataFrame
+        ``skeletons.anthropometry.segment_table`` of the subject (unscaled lengths).
+    marker_frames : mapping marker name -> frame id (OP_FRAME on the marker's segment)
+    joint_centre_frames : mapping joint-centre name -> frame id (``hip_l``, ``knee_l``, ``c7``, ...)
+    marker_segments : mapping marker name -> segment name
+    joints : mapping joint name (``hip_l``) -> tuple of q indices of its degrees of freedom
+    joint_segments : mapping joint name -> segment it moves (its child)
+    scale : mapping segment -> scale factor applied to its lengths (1 when not personalised)
+    neutral : (nq,) neutral seated configuration
+    """
+
+    model: pin.Model
+    subject: Subject
+    segments: pd.DataFrame
+    marker_frames: Mapping[str, int]
+    joint_centre_frames: Mapping[str, int]
+    marker_segments: Mapping[str, str]
+    joints: Mapping[str, tuple[int, ...]]
+    joint_segments: Mapping[str, str]
+    scale: Mapping[str, float]
+    neutral: np.ndarray = field(repr=False)
+
+    def __post_init__(self) -> None:
+        for name in ("marker_frames", "joint_centre_frames", "marker_segments", "joints", "joint_segments", "scale"):
+            object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
+        neutral = np.array(self.neutral, float)
+        if neutral.shape != (self.model.nq,):
+            raise SkeletonError(
+                f"{self.subject.name}: neutral q has {neutral.size} values; the model has nq={self.model.nq}."
+            )
+        neutral.setflags(write=False)
+        object.__setattr__(self, "neutral", neutral)
+
+    @property
+    def name(self) -> str:
+        return self.subject.name
+
+    def neutral_q(self) -> np.ndarray:
+        """(nq,) a neutral seated posture (hips 90 deg flexed, knees 100 deg included), a copy."""
+        return self.neutral.copy()
+
+    def check_q(self, q: np.ndarray) -> np.ndarray:
+        """``q`` as a float array of shape (..., nq), or a SkeletonError naming both sizes."""
+        q = np.asarray(q, float)
+        if q.shape[-1:] != (self.model.nq,):
+            raise SkeletonError(
+                f"q has {q.shape[-1] if q.ndim else 1} values; skeleton '{self.name}' has nq={self.model.nq}."
+            )
+        return q
+
+    def frame_positions(self, q: np.ndarray, frames: Mapping[str, int], data: pin.Data | None = None) -> dict[str, np.ndarray]:
+        """World positions (m) of named frames at configuration ``q`` (nq,)."""
+        data = self.model.createData() if data is None else data
+        pin.framesForwardKinematics(self.model, data, self.check_q(q))
+        return {name: data.oMf[fid].translation.copy() for name, fid in frames.items()}
+
+    def marker_positions(self, q: np.ndarray, data: pin.Data | None = None) -> dict[str, np.ndarray]:
+        """World positions (m) of every marker frame at ``q``."""
+        return self.frame_positions(q, self.marker_frames, data)
+
+    def joint_centres(self, q: np.ndarray, data: pin.Data | None = None) -> dict[str, np.ndarray]:
+        """World positions (m) of every joint-centre frame at ``q``."""
+        return self.frame_positions(q, self.joint_centre_frames, data)
+
+    def coordinate_names(self) -> tuple[str, ...]:
+        """Name of each q entry: ``pelvis_tx ... pelvis_qw`` then one per revolute joint."""
+        base = ("pelvis_tx", "pelvis_ty", "pelvis_tz", "pelvis_qx", "pelvis_qy", "pelvis_qz", "pelvis_qw")
+        return base + tuple(self.model.names[j] for j in range(2, self.model.njoints))

@@ -1,0 +1,72 @@
+"""``posture batch`` on real capture slices: a corrupt and a missing file reported, kill and resume."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from conftest import ROOT, STS1
+from posture.capture import read_capture, write_trc
+from test_batch_runner import digest, kill_when_exists
+
+GOOD = ("sit_a", "sit_b", "rise")
+
+
+@pytest.fixture(scope="module")
+def manifest(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("batch")
+    capture = read_capture(STS1)
+    (folder / "caps").mkdir()
+    for name, start in zip(GOOD, (0, 280, 120)):
+        write_trc(folder / "caps" / f"{name}.trc", capture.frames(start, start + 60))
+    (folder / "caps" / "corrupt.trc").write_bytes(b"PathFileType\t4\t(X/Y/Z)\n\x00\xff not numbers\n" * 5)
+    rows = [f"caps/{n}.trc,S4,1.80,62.6,male" for n in GOOD]
+    rows[1:1] = ["caps/corrupt.trc,S5,1.70,60,female", "caps/missing.trc,S6,1.70,60,female"]
+    path = folder / "manifest.csv"
+    path.write_text("capture,subject,stature_m,mass_kg,sex\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def batch(manifest, out, *extra, **popen):
+    cmd = [sys.executable, "-m", "posture", "batch", str(manifest), "--out", str(out), *extra]
+    if popen:
+        return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, **popen)
+    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def reference(manifest):
+    out = manifest.parent / "reference"
+    return out, batch(manifest, out, "--workers", "2")
+
+
+def test_bad_files_reported_good_ones_finish_exit_nonzero(reference):
+    out, run = reference
+    assert run.returncode == 1, run.stderr
+    table = pd.read_csv(out / "batch_summary.csv", keep_default_na=False)
+    assert list(table["trial"]) == ["sit_a", "corrupt", "missing", "sit_b", "rise"]
+    assert dict(zip(table["trial"], table["status"])) == {"sit_a": "ok", "corrupt": "failed", "missing": "failed",
+                                                          "sit_b": "ok", "rise": "ok"}
+    assert "corrupt.trc" in table.loc[1, "error"] and "missing.trc: capture file not found" in table.loc[2, "error"]
+    assert list(table.loc[table["status"] == "ok", "frames"].astype(int)) == [60, 60, 60]
+    assert "5 trials: 3 processed, 0 already done, 2 failed" in run.stdout
+    assert "posture batch" in run.stderr  # the progress bar
+    for name in GOOD:
+        assert (out / name / "summary.json").is_file() and (out / name / "angles.csv").is_file()
+
+
+def test_killed_batch_resumes_with_identical_results(manifest, reference):
+    ref, _ = reference
+    out = manifest.parent / "killed"
+    proc = batch(manifest, out, "--workers", "1", start_new_session=True)
+    kill_when_exists(proc, out / "sit_a" / "summary.json", timeout_s=120)
+    assert not (out / "rise" / "summary.json").exists()
+    resumed = batch(manifest, out, "--resume", "--workers", "2")
+    assert resumed.returncode == 1  # the two bad rows still fail
+    table = pd.read_csv(out / "batch_summary.csv", keep_default_na=False).set_index("trial")
+    assert table.loc["sit_a", "status"] == "skipped" and table.loc["rise", "status"] == "ok"
+    for name in GOOD:
+        for f in ("angles.csv", "torques.csv", "contacts.csv"):
+            assert digest(out / name / f) == digest(ref / name / f), f"{name}/{f} differs after resume"

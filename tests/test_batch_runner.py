@@ -1,0 +1,178 @@
+"""The batch runner with a small trial function: manifest errors, failures carried, resume, pools, Dask."""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from posture.atomic import write_csv, write_json
+from posture.batch import BatchError, read_manifest, run_batch
+from skeletons.errors import CaptureError
+
+HERE = Path(__file__).resolve().parent
+
+
+def count_trial(trial, trial_dir: Path, *, delay_s: float = 0.0) -> dict:
+    """A stand-in for process_trial: counts the lines of the capture, fails on a corrupt one."""
+    if not trial.capture.is_file():
+        raise CaptureError(f"{trial.capture}: file not found. Check the manifest's capture column.")
+    text = trial.capture.read_text()
+    if "corrupt" in text:
+        raise CaptureError(f"{trial.capture}: not a TRC file (no PathFileType header). Re-export it.")
+    time.sleep(delay_s)
+    lines = text.splitlines()
+    write_csv(trial_dir / "angles.csv", pd.DataFrame({"time_s": range(len(lines)),
+                                                      "knee_l_deg": [90.0 + len(l) for l in lines]}))
+    summary = {"trial": trial.name, "frames": len(lines), "mass_kg": trial.subject.mass_kg}
+    write_json(trial_dir / "summary.json", summary)
+    return summary
+
+
+def make_manifest(folder: Path, n_good: int = 3, bad: bool = True) -> Path:
+    """n_good captures, plus a corrupt and a missing one; paths relative to the manifest."""
+    (folder / "caps").mkdir(parents=True, exist_ok=True)
+    rows = []
+    for i in range(n_good):
+        (folder / "caps" / f"good{i}.trc").write_text("\n".join("x" * (k + i) for k in range(5 + i)))
+        rows.append(f"caps/good{i}.trc,S{i},1.7{i},7{i},female")
+    if bad:
+        (folder / "caps" / "broken.trc").write_text("corrupt bytes")
+        rows += ["caps/broken.trc,S8,1.70,70,male", "caps/missing.trc,S9,1.70,70,male"]
+    path = folder / "manifest.csv"
+    path.write_text("capture,subject,stature_m,mass_kg,sex\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def kill_when_exists(proc: subprocess.Popen, path: Path, *, timeout_s: float) -> None:
+    """SIGKILL ``proc``'s session as soon as ``path`` appears (a trial finished)."""
+    try:
+        deadline = time.monotonic() + timeout_s
+        while not path.exists():
+            assert proc.poll() is None and time.monotonic() < deadline, f"{path} never appeared"
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+
+
+def digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_manifest_missing_column_names_the_file_and_columns(tmp_path):
+    p = tmp_path / "m.csv"
+    p.write_text("capture,stature_m,mass_kg\na.trc,1.7,70\n")
+    with pytest.raises(BatchError, match=r"m.csv: missing column\(s\) subject, sex"):
+        read_manifest(p)
+
+
+def test_manifest_missing_file_and_empty(tmp_path):
+    with pytest.raises(BatchError, match="nope.csv: manifest not found"):
+        read_manifest(tmp_path / "nope.csv")
+    p = tmp_path / "empty.csv"
+    p.write_text("capture,subject,stature_m,mass_kg,sex\n")
+    with pytest.raises(BatchError, match="empty.csv: the manifest has no trials"):
+        read_manifest(p)
+
+
+def test_manifest_resolves_paths_and_flags_bad_rows(tmp_path):
+    p = tmp_path / "m.csv"
+    p.write_text("capture,subject,stature_m,mass_kg,sex,static,grf\n"
+                 "a/t1.trc,S1,1.62,55,female,a/static.trc,\n"
+                 "/abs/t2.c3d,S2,175,80,male,,g.mot\n"
+                 "t3.trc,S3,1.80,heavy,male,,\n")
+    t1, t2, t3 = read_manifest(p)
+    assert t1.capture == tmp_path / "a/t1.trc" and t1.static == tmp_path / "a/static.trc" and t1.grf is None
+    assert (t1.name, t1.subject.stature_m, t1.subject.sex, t1.problem) == ("t1", 1.62, "female", None)
+    assert t2.capture == Path("/abs/t2.c3d") and t2.grf == tmp_path / "g.mot"
+    assert "m.csv row 3" in t2.problem and "stature_m=175.0" in t2.problem and "1.75" in t2.problem
+    assert "m.csv row 4" in t3.problem and "mass_kg='heavy' is not a number" in t3.problem
+
+
+def test_manifest_repeated_stems_get_subject_prefix(tmp_path):
+    p = tmp_path / "m.csv"
+    p.write_text("capture,subject,stature_m,mass_kg,sex\nx/STS1.trc,S1,1.7,70,m\ny/STS1.trc,S2,1.7,70,f\n")
+    assert [t.name for t in read_manifest(p)] == ["S1_STS1", "S2_STS1"]
+    p.write_text("capture,subject,stature_m,mass_kg,sex\nx/STS1.trc,S1,1.7,70,m\ny/STS1.trc,S1,1.7,70,f\n")
+    with pytest.raises(BatchError, match=r"rows \[2, 3\] give the same trial folder 'S1_STS1'"):
+        read_manifest(p)
+
+
+def test_failed_trials_reported_rest_carried_on(tmp_path):
+    trials = read_manifest(make_manifest(tmp_path))
+    table = run_batch(trials, tmp_path / "out", count_trial, workers=2, progress=False)
+    written = pd.read_csv(tmp_path / "out" / "batch_summary.csv", keep_default_na=False)
+    assert list(written["trial"]) == ["good0", "good1", "good2", "broken", "missing"]
+    assert list(written["status"]) == ["ok", "ok", "ok", "failed", "failed"]
+    assert list(table["frames"][:3]) == [5, 6, 7]
+    assert "broken.trc: not a TRC file" in written.loc[3, "error"]
+    assert "missing.trc: file not found" in written.loc[4, "error"]
+    assert (written["runtime_s"].astype(float) >= 0).all()
+    for i in range(3):
+        assert (tmp_path / "out" / f"good{i}" / "summary.json").is_file()
+    assert not (tmp_path / "out" / "broken" / "summary.json").exists()
+
+
+def test_resume_skips_finished_and_redoes_changed_inputs(tmp_path):
+    trials = read_manifest(make_manifest(tmp_path, bad=False))
+    out = tmp_path / "out"
+    run_batch(trials, out, count_trial, progress=False)
+    before = {t.name: digest(out / t.name / "angles.csv") for t in trials}
+    (tmp_path / "caps" / "good1.trc").write_text("changed\ncontent")
+    table = run_batch(trials, out, count_trial, resume=True, progress=False)
+    assert list(table["status"]) == ["skipped", "ok", "skipped"]
+    assert list(table["frames"]) == [5, 2, 7]  # skipped rows keep the numbers of their summary.json
+    assert digest(out / "good0" / "angles.csv") == before["good0"]
+    assert digest(out / "good1" / "angles.csv") != before["good1"]
+    # a changed option is a changed input too
+    table = run_batch(trials, out, count_trial, resume=True, progress=False, options={"delay_s": 0.0})
+    assert list(table["status"]) == ["ok", "ok", "ok"]
+
+
+def test_kill_mid_run_then_resume_gives_identical_results(tmp_path):
+    manifest = make_manifest(tmp_path, n_good=4, bad=False)
+    reference = tmp_path / "reference"
+    run_batch(read_manifest(manifest), reference, count_trial, progress=False)
+    out = tmp_path / "out"
+    script = (f"import sys; sys.path.insert(0, {str(HERE)!r});"
+              "from test_batch_runner import count_trial; from posture.batch import read_manifest, run_batch;"
+              f"run_batch(read_manifest({str(manifest)!r}), {str(out)!r}, count_trial, progress=False,"
+              " options={'delay_s': 0.4})")
+    proc = subprocess.Popen([sys.executable, "-c", script], cwd=HERE.parent, start_new_session=True)
+    kill_when_exists(proc, out / "good0" / "summary.json", timeout_s=30)
+    assert not (out / "good3" / "summary.json").exists()
+    first_mtime = (out / "good0" / "angles.csv").stat().st_mtime_ns
+    table = run_batch(read_manifest(manifest), out, count_trial, resume=True, progress=False,
+                      options={"delay_s": 0.4})
+    assert table.loc[0, "status"] == "skipped" and set(table["status"][1:]) == {"ok"}
+    assert (out / "good0" / "angles.csv").stat().st_mtime_ns == first_mtime
+    for i in range(4):
+        assert digest(out / f"good{i}" / "angles.csv") == digest(reference / f"good{i}" / "angles.csv")
+
+
+def test_dask_local_cluster_runs_the_same_batch(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    trials = read_manifest(make_manifest(tmp_path))
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        table = run_batch(trials, tmp_path / "dask", count_trial, scheduler=cluster.scheduler_address, progress=False)
+    local = run_batch(trials, tmp_path / "local", count_trial, progress=False)
+    assert list(table["status"]) == ["ok", "ok", "ok", "failed", "failed"]
+    for i in range(3):
+        assert digest(tmp_path / "dask" / f"good{i}" / "angles.csv") == digest(tmp_path / "local" / f"good{i}" / "angles.csv")
+    assert json.loads((tmp_path / "dask" / "good2" / "summary.json").read_text())["frames"] == 7
+
+
+def test_bad_scheduler_address_is_one_clear_error(tmp_path):
+    pytest.importorskip("distributed")
+    trials = read_manifest(make_manifest(tmp_path, n_good=1, bad=False))
+    with pytest.raises(BatchError, match="--scheduler tcp://127.0.0.1:9: cannot connect"):
+        run_batch(trials, tmp_path / "o", count_trial, scheduler="tcp://127.0.0.1:9", progress=False)

@@ -1,0 +1,58 @@
+"""Write then read gives the same capture back: TRC to 1e-9 m, C3D to float32 precision."""
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from conftest import STS1
+from posture.capture import read_capture, write_c3d, write_trc
+from posture.types import Capture
+
+
+@st.composite
+def captures(draw):
+    """Random captures: 1-40 frames, 1-12 markers, +-2 m, NaN gaps, any rate."""
+    seed = draw(st.integers(0, 2**32 - 1))
+    n_frames, n_markers = draw(st.integers(1, 40)), draw(st.integers(1, 12))
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(-2.0, 2.0, size=(n_frames, n_markers, 3))
+    p[rng.random((n_frames, n_markers)) < draw(st.floats(0.0, 0.5))] = np.nan
+    rate = draw(st.sampled_from([50.0, 60.0, 100.0, 120.0, 69.9, 1000.0]))
+    return Capture(labels=tuple(f"M{j}" for j in range(n_markers)), positions_m=p, rate_hz=rate,
+                   first_frame=draw(st.integers(0, 500)))
+
+
+SETTINGS = settings(max_examples=25, deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+def _assert_same(back, c, atol):
+    assert back.labels == c.labels
+    assert back.rate_hz == pytest.approx(c.rate_hz, rel=1e-6)
+    assert back.n_frames == c.n_frames and back.first_frame == c.first_frame
+    np.testing.assert_array_equal(back.missing, c.missing)
+    np.testing.assert_allclose(back.positions_m, c.positions_m, atol=atol, equal_nan=True)
+
+
+@SETTINGS
+@given(c=captures())
+def test_trc_round_trip(tmp_path, c):
+    path = write_trc(tmp_path / "rt.trc", c)
+    _assert_same(read_capture(path, up_axis="z"), c, atol=1e-9)
+
+
+@SETTINGS
+@given(c=captures())
+def test_c3d_round_trip(tmp_path, c):
+    path = write_c3d(tmp_path / "rt.c3d", c)
+    # float32 in mm: 2000 mm has a 1.2e-4 mm step
+    _assert_same(read_capture(path, up_axis="z"), c, atol=2e-7)
+
+
+def test_real_capture_round_trips_through_both_formats(tmp_path):
+    """STS1 (project frame after reading) -> TRC and C3D -> the same markers, axes detected again."""
+    c = read_capture(STS1)
+    for writer, suffix, atol in ((write_trc, "trc", 1e-9), (write_c3d, "c3d", 1e-6)):
+        back = read_capture(writer(tmp_path / f"sts1.{suffix}", c))
+        assert back.metadata["axis_conversion"] == "x=+x_file, y=+y_file, z=+z_file"  # found z-up from the body
+        _assert_same(back, c, atol)
+        assert back.metadata["markerset"] == "pig"  # canonical names written: they match Plug-in Gait

@@ -1,0 +1,65 @@
+"""``posture inspect``: one row per file, --json objects with the agreed keys, bad files keep their row."""
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from conftest import MOCAP, STS1
+from posture.capture import inspect_file
+
+TRC_DIR = MOCAP / "BTKData/Input/TRCSamples"
+MIPS = MOCAP / "BTKData/Input/C3DSamples/c3d.org/sample01/Eb015si.c3d"
+KEYS = {"file", "format", "vendor", "rate_hz", "frames", "markers", "units", "up_axis", "missing_fraction",
+        "markerset", "unmatched", "error"}
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "posture", "inspect", *map(str, args)],
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_inspect_file_row_for_a_good_and_a_bad_file():
+    row = inspect_file(STS1)
+    assert KEYS <= set(row)
+    assert (row["format"], row["rate_hz"], row["frames"], row["markers"]) == ("trc", 100.0, 1399, 51)
+    assert (row["units"], row["up_axis"], row["markerset"], row["unmatched"]) == ("m", "+y", "opencap", [])
+    assert row["missing_fraction"] == 0.0 and row["error"] is None
+    bad = inspect_file(MIPS)
+    assert bad["error"].startswith("Eb015si.c3d: SGI/MIPS") and bad["frames"] is None and bad["format"] == "c3d"
+
+
+def test_json_over_a_folder(tmp_path):
+    folder = tmp_path / "trials"
+    shutil.copytree(TRC_DIR, folder)
+    (folder / "notes.txt").write_text("not a capture")      # not walked
+    (folder / "empty.csv").touch()                            # walked, fails
+    r = _cli(folder, "--json")
+    assert r.returncode == 2
+    rows = json.loads(r.stdout)
+    names = [row["file"].rsplit("/", 1)[-1] for row in rows]
+    assert names == ["10002-20130626160334-Unnamed.trc", "Anto.trc", "Gait.trc", "empty.csv"]
+    for row in rows:
+        assert KEYS <= set(row)
+    by_name = dict(zip(names, rows))
+    gait = by_name["Gait.trc"]
+    assert (gait["frames"], gait["markers"], gait["rate_hz"], gait["markerset"]) == (487, 33, 100.0, "helen_hayes")
+    assert gait["missing_fraction"] == pytest.approx(0.455, abs=0.01) and gait["error"] is None
+    assert by_name["Anto.trc"]["unmatched"][:2] == ["R.Poignee", "R.Dossier"]
+    assert by_name["empty.csv"]["error"].startswith("empty.csv: the file is empty")
+    assert r.stderr.strip().splitlines() == [f"posture: {by_name['empty.csv']['error']}"]
+
+
+def test_table_has_one_row_per_file_and_exit_0_when_all_read():
+    r = _cli(STS1, TRC_DIR / "Anto.trc")
+    assert r.returncode == 0 and r.stderr == ""
+    lines = r.stdout.strip().splitlines()
+    assert len(lines) == 3 and lines[0].split()[:4] == ["file", "format", "vendor", "rate_hz"]
+    assert lines[1].split()[1:6] == ["trc", "AddBiomechanics", "100", "1399", "51"]
+    assert "isb" in lines[2] and "10: R.Poignee" in lines[2]
+
+
+def test_no_capture_files_found(tmp_path):
+    r = _cli(tmp_path)
+    assert r.returncode == 2 and r.stderr.startswith("posture: no .c3d, .trc or .csv files found")

@@ -1,0 +1,82 @@
+"""posture kb build | query | population | validate from the command line."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from posture.angle_names import ANGLE_NAMES
+from posture.cli import main
+from test_kb_cohort import cohort_bodies, truth, write_cohort
+
+ROOT = Path(__file__).resolve().parent.parent
+QUERY_KEYS = {"angles_deg", "angles_sd_deg", "torques_nm", "comfort", "vibration", "extrapolated", "nearest_subjects"}
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    root = tmp_path_factory.mktemp("kb_cli")
+    bodies = cohort_bodies(16, seed=51)
+    write_cohort(root / "res", bodies, trials=1, seed=52)
+    assert main(["kb", "build", str(root / "res"), "--out", str(root / "kb.sqlite")]) == 0
+    return root, bodies
+
+
+def test_build_prints_what_it_added(built, capsys):
+    root, _ = built
+    assert main(["kb", "build", str(root / "res"), "--out", str(root / "kb.sqlite")]) == 0
+    out = capsys.readouterr().out
+    assert "0 trial(s) added, 16 already stored, 0 skipped; 16 trials of 16 subjects, 27 quantities modelled" in out
+
+
+def test_query_json_has_the_documented_keys(built, capsys):
+    root, bodies = built
+    women = bodies[bodies["sex"] == "female"]
+    h, m = round(women["stature_m"].mean(), 3), round(women["mass_kg"].mean(), 1)  # inside their hull
+    code = main(["kb", "query", "--kb", str(root / "kb.sqlite"), "--stature", str(h), "--mass", str(m),
+                 "--sex", "female", "--json"])
+    assert code == 0
+    d = json.loads(capsys.readouterr().out)
+    assert QUERY_KEYS <= set(d)
+    assert set(d["angles_deg"]) == set(ANGLE_NAMES)
+    knee = truth(h, m, "female")["knee_l_deg"]
+    assert d["angles_deg"]["knee_l"] == pytest.approx(float(knee), abs=3 * d["angles_sd_deg"]["knee_l"])
+    assert d["extrapolated"] is False and len(d["nearest_subjects"]) == 3
+    tall = main(["kb", "query", "--kb", str(root / "kb.sqlite"), "--stature", "2.05", "--mass", "110",
+                 "--sex", "male", "--json"])
+    assert tall == 0
+    far = json.loads(capsys.readouterr().out)
+    assert far["extrapolated"] is True and far["hull_distance"] > 1
+    assert far["angles_sd_deg"]["knee_l"] > d["angles_sd_deg"]["knee_l"]
+
+
+def test_query_text_and_validate_and_population(built, capsys, tmp_path):
+    root, bodies = built
+    kbfile = str(root / "kb.sqlite")
+    assert main(["kb", "query", "--kb", kbfile, "--stature", "1.85", "--mass", "90"]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("body: 1.850 m, 90.0 kg, any sex; extrapolated:")
+    assert "knee_l" in text and "nearest measured subjects: S" in text
+    t = pd.DataFrame(truth(bodies["stature_m"], bodies["mass_kg"], bodies["sex"])).assign(name=bodies["name"])
+    t.to_csv(tmp_path / "truth.csv", index=False)
+    assert main(["kb", "validate", "--kb", kbfile, "--truth", str(tmp_path / "truth.csv"), "--json"]) == 0
+    rows = {r["quantity"]: r for r in json.loads(capsys.readouterr().out)}
+    assert rows["knee_l_deg"]["n_subjects"] == 16 and rows["knee_l_deg"]["rmse"] < 1.0
+    pd.DataFrame({"stature_m": [1.60, 1.75, 1.90], "mass_kg": [55, 75, 95],
+                  "sex": ["female", "male", "male"]}).to_csv(tmp_path / "people.csv", index=False)
+    assert main(["kb", "population", "--kb", kbfile, "--anthropometry", str(tmp_path / "people.csv")]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("3 bodies (0 impossible bodies left out)") and "knee_l" in out
+
+
+def test_errors_are_one_line_and_exit_2(built):
+    root, _ = built
+    r = subprocess.run([sys.executable, "-m", "posture", "kb", "query", "--kb", str(root / "kb.sqlite"),
+                        "--stature", "162", "--mass", "55"], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1
+    assert "stature_m=162.0" in r.stderr and "Stature is in metres" in r.stderr

@@ -1,0 +1,60 @@
+"""Vehicle packages: the bundled sedan and SUV load; bad files give one clear error."""
+import json
+
+import numpy as np
+import pytest
+
+from posture.package import PackageError, bundled_package, load_package
+
+
+@pytest.mark.parametrize("name, h30", [("sedan", 0.27), ("suv", 0.36)])
+def test_bundled_packages_load(name, h30):
+    p = bundled_package(name)
+    assert p.sgrp_m[2] == pytest.approx(h30)
+    assert p.travel_length_m == pytest.approx(0.24, abs=0.005)
+    # SgRP lies on the H-point travel path
+    s = (p.sgrp_m[0] - p.h_point_front_m[0]) / (p.h_point_rear_m[0] - p.h_point_front_m[0])
+    assert np.allclose(p.h_point_at(s), p.sgrp_m, atol=2e-3)
+    # BOFRP 200 mm from the AHP (SAE J1100 definition)
+    acc = p.feet["r"]
+    assert np.linalg.norm(acc.ball_of_foot_m - acc.heel_point_m) == pytest.approx(0.2, abs=2e-3)
+    assert "ILLUSTRATIVE" in p.provenance
+
+
+def test_yaml_package_reads_like_json(tmp_path):
+    yaml = pytest.importorskip("yaml")
+    d = bundled_package("suv").as_dict()
+    f = tmp_path / "suv.yaml"
+    f.write_text(yaml.safe_dump(d))
+    p = load_package(f)
+    assert p.wheel_diameter_m == 0.38
+    assert p.feet["r"].plane_angle_deg == pytest.approx(49.86, abs=0.01)
+
+
+def _write(tmp_path, d):
+    f = tmp_path / "car.json"
+    f.write_text(json.dumps(d))
+    return f
+
+
+@pytest.mark.parametrize("edit, match", [
+    (lambda d: d["steering_wheel"].update(diameter_m=370), r"car.json steering_wheel: diameter_m=370 is outside 0.25-0.6"),
+    (lambda d: d["seat"].update(sgrp_m=[-832, 0, 270]), r"car.json seat: sgrp_m=.* millimetres divided by 1000\?"),
+    (lambda d: d.pop("accelerator"), r"car.json: section 'accelerator' is missing"),
+    (lambda d: d["seat"].update(h_point_travel_front_m=[-0.9, 0, 0.27]), r"not behind the front end.*Swap"),
+    (lambda d: d["footrest"].update(heel_point_m=[0.1, 0.1]), r"heel_point_m=\[0.1, 0.1\] is not a point"),
+])
+def test_bad_package_names_file_key_and_fix(tmp_path, edit, match):
+    d = bundled_package("sedan").as_dict()
+    edit(d)
+    with pytest.raises(PackageError, match=match):
+        load_package(_write(tmp_path, d))
+
+
+def test_unparsable_and_missing_file(tmp_path):
+    f = tmp_path / "broken.json"
+    f.write_text("{seat: ")
+    with pytest.raises(PackageError, match="broken.json: not valid JSON"):
+        load_package(f)
+    with pytest.raises(PackageError, match="nope.json: package file not found"):
+        load_package(tmp_path / "nope.json")

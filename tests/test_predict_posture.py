@@ -1,0 +1,114 @@
+"""Posture prediction in a package: constraints met to 1 cm, seat position vs stature, reach limits."""
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from posture.angle_names import ANGLE_COLUMNS, ANGLE_NAMES, SIDES
+from posture.cli import main
+from posture.package import bundled_package
+from posture.predict import predict_posture, write_prediction
+from skeletons.types import Subject
+
+#: ANSUR II female P5, male P50 and male P95 stature with the median mass at that stature
+BODIES = {"f05": (1.525, 57.0, "female"), "m50": (1.755, 84.4, "male"), "m95": (1.870, 97.2, "male")}
+
+
+@pytest.fixture(scope="module")
+def sedan():
+    return bundled_package("sedan")
+
+
+@pytest.fixture(scope="module")
+def predictions(sedan):
+    return {k: predict_posture(Subject(*b, name=k), sedan) for k, b in BODIES.items()}
+
+
+def _foot_target(package, side, sole_m):
+    foot = package.feet[side]
+    return foot, foot.heel_point_m + sole_m * foot.plane_normal
+
+
+@pytest.mark.parametrize("body", list(BODIES))
+def test_constraints_met_within_1cm(predictions, sedan, body):
+    """Checked from the skeleton's frames, independently of the optimiser's residuals."""
+    p = predictions[body]
+    assert p.unmet == ()
+    c = p.skeleton.joint_centres(p.q)
+    frames = p.skeleton.model.frames
+    jc = p.skeleton.joint_centre_frames
+    sole = frames[jc["heel_l"]].placement.translation[2] - frames[jc["toe_l"]].placement.translation[2]
+    for s in SIDES:
+        assert np.linalg.norm(c[f"mcp_{s}"] - sedan.rim_point(s)) < 0.01
+        foot, heel_target = _foot_target(sedan, s, sole)
+        assert np.linalg.norm(c[f"heel_{s}"] - heel_target) < 0.01
+        assert abs(foot.plane_normal @ (c[f"mtp_{s}"] - heel_target)) < 0.01  # ball on the pedal plane
+    front, rear = sedan.h_point_front_m, sedan.h_point_rear_m
+    u = (rear - front) / np.linalg.norm(rear - front)
+    d = c["mid_hip"] - front
+    assert np.linalg.norm(d - (d @ u) * u) < 0.01  # H-point on its travel line ...
+    assert -0.01 <= d @ u <= np.linalg.norm(rear - front) + 0.01  # ... between its ends
+    assert p.angles_deg["trunk_inclination"] == pytest.approx(sedan.seat_back_angle_deg, abs=2.0)
+    assert set(p.angles_deg) == set(ANGLE_NAMES)
+    assert list(p.comfort["angle"]) == list(ANGLE_NAMES)
+
+
+def test_taller_drivers_sit_further_back(predictions):
+    """SAE J1517: driver-selected seat position moves rearward with stature.
+
+    J1517's 2.5th and 97.5th percentile lines at H30 = 270 mm lie about 177 mm apart
+    (X = 687.1 + 0.895336 z - 0.00210494 z^2 and 913.7 + 0.672316 z - 0.0019553 z^2, recalled,
+    unverified) for a population whose 2.5-97.5th stature spread is about 360 mm: about
+    0.5 mm of seat travel per mm of stature. We accept 0.25-0.75.
+    """
+    x = {k: p.h_point_m[0] for k, p in predictions.items()}
+    assert x["f05"] > x["m50"] > x["m95"]  # x forward: taller = more negative
+    slope = (x["f05"] - x["m95"]) / (BODIES["m95"][0] - BODIES["f05"][0])
+    assert 0.25 < slope < 0.75
+    s = {k: p.seat_travel_fraction for k, p in predictions.items()}
+    assert s["f05"] < s["m50"] < s["m95"]
+
+
+def test_short_driver_is_a_result_with_unmet_constraints(sedan):
+    p = predict_posture(Subject(1.30, 40.0, "female", name="short"), sedan, max_iterations=25)
+    assert "pelvis_on_seat" in p.unmet or any(u.startswith(("heel_", "ball_")) for u in p.unmet)
+    worst = p.constraints.set_index("constraint").loc[list(p.unmet), "error"]
+    assert (worst > 0.01).all()
+    assert np.isfinite(p.q).all()
+
+
+def test_results_folder_and_json_cli(predictions, sedan, tmp_path, capsys):
+    s = write_prediction(predictions["m50"], tmp_path / "m50")
+    angles = pd.read_csv(tmp_path / "m50" / "angles.csv")
+    assert list(angles.columns) == ["time_s", "seated", *ANGLE_COLUMNS]
+    assert angles.loc[0, "knee_r_deg"] == pytest.approx(predictions["m50"].angles_deg["knee_r"])
+    comfort = pd.read_csv(tmp_path / "m50" / "comfort.csv")
+    assert len(comfort) == 20
+    assert np.load(tmp_path / "m50" / "q.npy").shape == (1, predictions["m50"].skeleton.model.nq)
+    saved = json.loads((tmp_path / "m50" / "summary.json").read_text())
+    assert saved["prediction"]["unmet"] == []
+    assert saved["comfort"]["rula_grand_score"] == s["comfort"]["rula_grand_score"] >= 1
+    assert "torque_l5s1_nm" in saved["torques_seated_median_nm"]
+    # seat, backrest, floor and wheel carry the weight of the still posture
+    fz = sum(v for k, v in saved["contacts_seated_median_n"].items() if k.endswith("_fz_n"))
+    assert fz == pytest.approx(84.4 * 9.81, rel=0.02)
+
+
+def test_cli_reports_a_bad_package_in_one_line(tmp_path, capsys):
+    bad = tmp_path / "car.json"
+    bad.write_text('{"seat": {}}')
+    code = main(["predict", "--stature", "1.7", "--mass", "70", "--sex", "male", "--package", str(bad)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and "car.json: section 'accelerator' is missing" in err
+
+
+def test_cli_predict_json_and_out(tmp_path, capsys):
+    code = main(["predict", "--stature", "1.62", "--mass", "55", "--sex", "female", "--package",
+                 str(bundled_package("suv").source), "--json", "--out", str(tmp_path / "p")])
+    assert code == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["prediction"]["package"] == "suv" and printed["prediction"]["unmet"] == []
+    assert set(printed["angles_seated_median_deg"]) == set(ANGLE_NAMES)
+    assert json.loads((tmp_path / "p" / "summary.json").read_text())["subject"]["stature_m"] == 1.62

@@ -1,0 +1,130 @@
+"""``process_trial`` and ``posture process`` on a real capture slice: every result file, its content."""
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from conftest import MOCAP, ROOT, STS1
+from posture.angle_names import ANGLE_COLUMNS, ANGLE_NAMES
+from posture.capture import read_capture, write_trc
+from posture.mot import read_mot, write_mot
+from posture.process import process_trial
+from posture.torques import plates_at, read_grf
+from skeletons import Subject
+from skeletons.errors import CaptureError
+
+GRF = MOCAP / "nimblephysics/data/grf/Subject4/ID/STS1_grf.mot"
+SUBJECT = Subject(1.80, 62.6, "male", name="S4")
+
+
+def slice_with_grf(folder, start: int, stop: int):
+    """Frames start:stop of STS1 as a TRC (lab axes) and the force plates of those frames in lab axes."""
+    capture = read_capture(STS1)
+    part = capture.frames(start, stop)
+    trc = write_trc(folder / f"sts1_{start}.trc", part)
+    time, plates = read_grf(GRF, rotation=np.array(capture.metadata["rotation"]))
+    at = plates_at(time, plates, capture.time_s[start:stop])
+    cols = {"time": capture.time_s[start:stop] - capture.time_s[start]}
+    for p in at:
+        for key, letter in (("force", "v"), ("point", "p"), ("moment", "m")):
+            for i, ax in enumerate("xyz"):
+                cols[f"{p['name']}_{letter}{ax}"] = p[key][:, i]
+    grf = write_mot(folder / f"sts1_{start}_grf.mot", pd.DataFrame(cols), in_degrees=False)
+    return trc, grf
+
+
+@pytest.fixture(scope="module")
+def processed(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("trial")
+    trc, grf = slice_with_grf(folder, 0, 150)
+    summary = process_trial(trc, SUBJECT, grf=grf, out_dir=folder / "out")
+    return trc, folder / "out", summary
+
+
+def test_every_result_file_is_written_and_summary_last(processed):
+    _, out, _ = processed
+    names = ["angles.csv", "torques.csv", "contacts.csv", "residuals.csv", "coordinates.mot", "q.npy",
+             "markers.npz", "comfort.csv", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == sorted(names)
+    last = max(out.iterdir(), key=lambda p: p.stat().st_mtime_ns)
+    assert last.name == "summary.json"
+
+
+def test_tables_have_the_contract_columns(processed):
+    _, out, _ = processed
+    angles = pd.read_csv(out / "angles.csv")
+    assert list(angles.columns) == ["time_s", "seated", *ANGLE_COLUMNS] and len(angles) == 150
+    assert set(angles["seated"].unique()) <= {0, 1}
+    torques = pd.read_csv(out / "torques.csv")
+    assert torques.columns[0] == "time_s" and "torque_l5s1_nm" in torques and "torque_knee_l_flexion_nm" in torques
+    assert np.isfinite(torques.drop(columns="time_s").to_numpy()).all()
+    contacts = pd.read_csv(out / "contacts.csv")
+    for c in ("seat_l", "seat_r", "backrest", "foot_l", "foot_r"):
+        assert {f"{c}_fx_n", f"{c}_fy_n", f"{c}_fz_n"} <= set(contacts.columns)
+    residuals = pd.read_csv(out / "residuals.csv")
+    assert list(residuals.columns[:3]) == ["time_s", "rms_m", "max_m"] and residuals.shape[1] == 3 + 51
+    assert (residuals["max_m"] >= residuals["rms_m"]).all()
+    mot = read_mot(out / "coordinates.mot")
+    assert mot.attrs["in_degrees"] and {"pelvis_tx", "pelvis_tilt", "knee_l_flexion"} <= set(mot.columns)
+    q = np.load(out / "q.npy")
+    assert q.shape == (150, 42)
+    assert np.allclose(mot.iloc[:, 7:].to_numpy(), np.degrees(q[:, 7:]), atol=1e-6)  # joints in degrees
+    assert np.allclose(mot["pelvis_tz"], q[:, 2], atol=1e-9)
+    markers = np.load(out / "markers.npz")
+    assert markers["positions_m"].shape == (150, 51, 3) and float(markers["rate_hz"]) == 100.0
+    comfort = pd.read_csv(out / "comfort.csv")
+    assert list(comfort["angle"]) == list(ANGLE_NAMES)
+
+
+def test_summary_keys_and_values(processed):
+    trc, out, summary = processed
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert on_disk["frames"] == summary["frames"] == 150
+    assert on_disk["capture"]["sha256"] == hashlib.sha256(trc.read_bytes()).hexdigest()
+    assert on_disk["capture"]["rate_hz"] == 100.0 and on_disk["capture"]["format"] == "trc"
+    assert on_disk["subject"] == {"name": "S4", "stature_m": 1.8, "mass_kg": 62.6, "sex": "male", "population": "deleva"}
+    assert set(on_disk["angles_seated_median_deg"]) == set(ANGLE_NAMES)
+    angles = pd.read_csv(out / "angles.csv")
+    seated = angles["seated"] == 1
+    assert on_disk["seated_frames"] == int(seated.sum()) > 50
+    assert on_disk["angles_seated_median_deg"]["knee_l"] == pytest.approx(angles.loc[seated, "knee_l_deg"].median())
+    residuals = pd.read_csv(out / "residuals.csv").iloc[:, 3:].to_numpy()
+    assert on_disk["marker_max_m"] == pytest.approx(np.nanmax(residuals))
+    assert on_disk["marker_rms_m"] == pytest.approx(np.sqrt(np.nanmean(residuals**2)))
+    assert on_disk["torques_seated_median_nm"]["torque_l5s1_nm"] is not None
+    assert on_disk["contacts_seated_median_n"]["seat_l_fz_n"] > 100
+    assert on_disk["grf"]["sha256"] and "measured" in on_disk["contacts_source"]
+    assert {"discomfort_index", "verdicts", "rula_grand_score"} <= set(on_disk["comfort"])
+    assert set(on_disk["vibration"]["resonance_hz"]) == {"head", "torso", "lower_torso", "leg_l", "leg_r"}
+    assert isinstance(on_disk["warnings"], list) and isinstance(on_disk["held_joints"], list)
+
+
+def test_missing_and_corrupt_captures_are_clear_errors(tmp_path):
+    with pytest.raises(CaptureError, match=r"nope.trc: capture file not found"):
+        process_trial(tmp_path / "nope.trc", SUBJECT, out_dir=tmp_path / "a")
+    bad = tmp_path / "bad.trc"
+    bad.write_bytes(b"\x00\x01garbage that is not a capture\n" * 20)
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "summary.json").write_text("{}")  # a stale result must not survive a failed rerun
+    with pytest.raises(CaptureError, match="bad.trc"):
+        process_trial(bad, SUBJECT, out_dir=tmp_path / "b")
+    assert not (tmp_path / "b" / "summary.json").exists()
+
+
+def test_cli_process_prints_a_summary_and_bad_input_is_one_line(tmp_path):
+    trc, _ = slice_with_grf(tmp_path, 300, 380)
+    run = lambda *a: subprocess.run([sys.executable, "-m", "posture", "process", *a], cwd=ROOT,  # noqa: E731
+                                    capture_output=True, text=True, timeout=120)
+    ok = run(str(trc), "--stature", "1.80", "--mass", "62.6", "--sex", "male", "--out", str(tmp_path / "o"))
+    assert ok.returncode == 0, ok.stderr
+    assert "80 frames" in ok.stdout and f"results: {tmp_path / 'o'}" in ok.stdout
+    assert json.loads((tmp_path / "o" / "summary.json").read_text())["frames"] == 80
+    bad = run(str(trc), "--stature", "180", "--mass", "62.6", "--sex", "male", "--out", str(tmp_path / "p"))
+    assert bad.returncode == 2
+    assert bad.stderr.strip().count("\n") == 0 and "stature_m=180.0 is outside" in bad.stderr

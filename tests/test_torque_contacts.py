@@ -1,0 +1,140 @@
+"""Joint torques with seat contacts: equilibrium exact, cones respected, independent routes agree."""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pinocchio as pin
+import pytest
+
+from conftest import MOCAP
+from posture.contacts import MU, ContactSolver, external_forces, seated_sites
+from posture.mot import write_mot
+from posture.torques import OPENSIM_TO_LAB, heading, joint_torques, read_grf
+from posture.types import Motion
+from skeletons import Subject, build_skeleton
+
+STS1_GRF = MOCAP / "nimblephysics/data/grf/Subject4/ID/STS1_grf.mot"
+
+
+@pytest.fixture(scope="module")
+def skeleton():
+    return build_skeleton(Subject(1.75, 75.0, "male"))
+
+
+def posture_q(skeleton, **deg) -> np.ndarray:
+    """Neutral seated q with some degrees of freedom set (degrees), pelvis pitch via ``pelvis_pitch``."""
+    model = skeleton.model
+    q = skeleton.neutral_q()
+    pitch = np.radians(deg.pop("pelvis_pitch", 0.0))
+    q[3:7] = pin.Quaternion(pin.utils.rpyToMatrix(0.0, pitch, 0.0)).coeffs()
+    for name, value in deg.items():
+        q[model.joints[model.getJointId(name)].idx_q] = np.radians(value)
+    return q
+
+
+POSTURES = {
+    "neutral": {},
+    "reclined": {"pelvis_pitch": -15.0, "lumbar_flexion": -5.0, "hip_l_flexion": 75.0, "hip_r_flexion": 75.0},
+    "reaching": {"lumbar_flexion": 15.0, "thorax_flexion": 10.0, "shoulder_r_flexion": 90.0,
+                 "elbow_r_flexion": 10.0, "shoulder_l_flexion": 45.0},
+}
+
+
+def static_motion(q: np.ndarray, frames: int = 12) -> Motion:
+    return Motion(time_s=np.arange(frames) / 100.0, q=np.tile(q, (frames, 1)), marker_labels=(),
+                  residuals_m=np.zeros((frames, 0)))
+
+
+def weight_n(skeleton) -> float:
+    return sum(I.mass for I in skeleton.model.inertias) * 9.81
+
+
+@pytest.mark.parametrize("name", list(POSTURES))
+def test_static_contacts_balance_body_weight(skeleton, name):
+    torques, contacts = joint_torques(skeleton, static_motion(posture_q(skeleton, **POSTURES[name])))
+    fz = contacts[[c for c in contacts if c.endswith("_fz_n")]].sum(axis=1)
+    fx = contacts[[c for c in contacts if c.endswith("_fx_n")]].sum(axis=1)
+    assert np.allclose(fz / weight_n(skeleton), 1.0, rtol=0, atol=1e-6)
+    assert np.abs(fx).max() < 1e-6 * weight_n(skeleton)
+    assert contacts["residual_n"].max() < 1e-6
+    assert (contacts["seat_l_fz_n"] > 100).all() and (contacts["seat_r_fz_n"] > 100).all()
+    assert list(torques.columns[:2]) == ["time_s", "torque_lumbar_flexion_nm"]
+    assert torques.shape == (12, 1 + 35 + 1)
+    assert np.allclose(torques["torque_l5s1_nm"], torques["torque_lumbar_flexion_nm"])
+
+
+def test_reaching_arm_loads_the_shoulder_and_the_back(skeleton):
+    torques, _ = joint_torques(skeleton, static_motion(posture_q(skeleton, **POSTURES["reaching"]), 3))
+    neutral, _ = joint_torques(skeleton, static_motion(posture_q(skeleton), 3))
+    # a horizontal arm of a 75 kg man: m_arm g * reach ~ 3.9 kg * 9.81 * 0.3 m ~ 11 N.m at least
+    assert abs(torques["torque_shoulder_r_flexion_nm"].iloc[0]) > 10.0
+    assert abs(torques["torque_l5s1_nm"].iloc[0]) > abs(neutral["torque_l5s1_nm"].iloc[0])
+
+
+@pytest.mark.parametrize("name", list(POSTURES))
+def test_solver_torques_equal_static_torque_with_contact_forces(skeleton, name):
+    """Independent routes: tau = g - J^T f (solver) == computeStaticTorque(q, fext(f)); g == rnea(q, 0, 0)."""
+    model, data = skeleton.model, skeleton.model.createData()
+    q = posture_q(skeleton, **POSTURES[name])
+    sites = seated_sites(skeleton, forward=np.array([1.0, 0.0, 0.0]))
+    g = pin.computeGeneralizedGravity(model, data, q).copy()
+    assert np.allclose(g, pin.rnea(model, data, q, np.zeros(model.nv), np.zeros(model.nv)), atol=1e-12)
+    sol = ContactSolver(sites).solve(model, data, q, g)
+    pin.forwardKinematics(model, data, q)
+    fext = external_forces(model, data, [s.joint for s in sites], sol.forces, sol.points)
+    tau = pin.computeStaticTorque(model, data, q, fext)
+    assert np.abs(tau[:6]).max() < 1e-8  # the base needs nothing more: equilibrium
+    assert np.allclose(tau[6:], sol.tau, atol=1e-8)
+    for site, f in zip(sites, sol.forces):  # unilateral and inside the friction pyramid
+        n = site.normal
+        fn = f @ n
+        ft = f - fn * n
+        assert fn >= -1e-9
+        assert np.abs(ft).max() <= MU * fn + 1e-9
+
+
+def test_unseated_frames_get_no_seat_force_and_report_the_imbalance(skeleton):
+    q = posture_q(skeleton)
+    seated = np.array([True] * 6 + [False] * 6)
+    _, contacts = joint_torques(skeleton, static_motion(q), seated=seated)
+    assert (contacts.loc[6:, ["seat_l_fz_n", "seat_r_fz_n", "backrest_fx_n"]].abs().to_numpy() < 1e-12).all()
+    assert contacts.loc[:5, "residual_n"].max() < 1e-6
+    # sitting without a seat: the feet cannot hold the body, the imbalance is reported, not hidden
+    assert contacts.loc[6:, "residual_n"].min() > 10.0
+
+
+def test_heading_follows_the_pelvis_yaw(skeleton):
+    q = posture_q(skeleton)
+    q[3:7] = pin.Quaternion(pin.utils.rpyToMatrix(0.0, 0.0, np.pi / 2)).coeffs()
+    assert np.allclose(heading(skeleton.model, q[None]), [0.0, 1.0, 0.0], atol=1e-12)
+
+
+def test_sts1_grf_plates_read_in_lab_axes():
+    time, plates = read_grf(STS1_GRF)
+    assert time.shape == (1399,) and len(plates) == 3
+    assert [p["name"] for p in plates] == ["ground_force_1", "ground_force_2", "ground_force_3"]
+    # first row of the file: vy (up) = 45.9002 N, vz (right) = -0.573302 N; lab z up, y left
+    assert plates[0]["force"][0] == pytest.approx([-3.48047, 0.573302, 45.9002])
+    assert plates[0]["point"][0] == pytest.approx([-0.264605, 0.501483, 0.006])
+
+
+def test_measured_foot_forces_are_used_and_the_seat_takes_the_rest(skeleton, tmp_path):
+    q = posture_q(skeleton)
+    motion = static_motion(q, 10)
+    model, data = skeleton.model, skeleton.model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    cols = {"time": np.arange(20) / 200.0}  # 200 Hz plates, resampled onto the 100 Hz motion
+    for k, side in enumerate("lr", start=1):
+        cop = data.oMf[skeleton.joint_centre_frames[f"mtp_{side}"]].translation.copy()
+        force_osim, cop_osim = OPENSIM_TO_LAB.T @ np.array([0.0, 0.0, 120.0]), OPENSIM_TO_LAB.T @ cop
+        for i, ax in enumerate("xyz"):
+            cols[f"ground_force_{k}_v{ax}"] = np.full(20, force_osim[i])
+            cols[f"ground_force_{k}_p{ax}"] = np.full(20, cop_osim[i])
+            cols[f"ground_force_{k}_m{ax}"] = np.zeros(20)
+    path = write_mot(tmp_path / "grf.mot", pd.DataFrame(cols), in_degrees=False)
+    _, contacts = joint_torques(skeleton, motion, grf=path)
+    assert np.allclose(contacts["foot_l_fz_n"], 120.0) and np.allclose(contacts["foot_r_fz_n"], 120.0)
+    assert np.allclose(contacts["foot_l_px_m"], cols["ground_force_1_px"][0])
+    support = contacts[["seat_l_fz_n", "seat_r_fz_n", "backrest_fz_n"]].sum(axis=1) + 240.0
+    assert np.allclose(support / weight_n(skeleton), 1.0, atol=1e-6)
+    assert contacts["residual_n"].max() < 1e-6

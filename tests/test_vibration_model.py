@@ -1,0 +1,120 @@
+"""LumpedModel machinery: analytic 1-DOF answers, apparent mass, time vs frequency response,
+shared parameters, augmented topologies, and errors that name the fix."""
+import numpy as np
+import pytest
+
+from posture.vibration import FiveDOF, Link, LumpedModel
+from skeletons.errors import VibrationError
+
+
+def one_dof(m=50.0, k=50_000.0, c=1_000.0):
+    return LumpedModel({"body": m}, (Link("body", "base", "k", "c"),), {"k": k, "c": c}, name="1-DOF")
+
+
+def test_one_dof_matches_the_analytic_transmissibility():
+    m, k, c = 50.0, 50_000.0, 1_000.0
+    f = np.geomspace(0.1, 50, 200)
+    w = 2 * np.pi * f
+    expected = (k + 1j * w * c) / (k - m * w**2 + 1j * w * c)
+    np.testing.assert_allclose(one_dof(m, k, c).transmissibility(f)[:, 0], expected, rtol=1e-12)
+    # displacement / velocity per unit seat acceleration: divide by (jw)^2, jw
+    np.testing.assert_allclose(one_dof(m, k, c).frequency_response(f, "displacement")[:, 0],
+                               expected / (1j * w) ** 2, rtol=1e-12)
+    np.testing.assert_allclose(one_dof(m, k, c).frequency_response(f, "velocity")[:, 0],
+                               expected / (1j * w), rtol=1e-12)
+
+
+def test_one_dof_resonance_is_the_analytic_peak():
+    m, k, c = 50.0, 50_000.0, 1_000.0
+    zeta = c / (2 * np.sqrt(k * m))
+    r_peak = np.sqrt(np.sqrt(1 + 8 * zeta**2) - 1) / (2 * zeta)
+    f_peak, peak = one_dof(m, k, c).resonances()["body"]
+    assert f_peak == pytest.approx(r_peak * np.sqrt(k / m) / (2 * np.pi), rel=1e-4)
+    assert peak == pytest.approx(abs(one_dof(m, k, c).transmissibility([f_peak])[0, 0]), rel=1e-9)
+
+
+def test_apparent_mass_is_the_total_mass_at_low_frequency():
+    model = FiveDOF.default()
+    apm = model.apparent_mass([0.01, 0.5])
+    assert abs(apm[0]) == pytest.approx(model.total_mass_kg, rel=1e-4)
+    assert abs(apm[1]) == pytest.approx(model.total_mass_kg, rel=0.02)
+    assert model.total_mass_kg == pytest.approx(75.0)
+
+
+def test_time_response_agrees_with_the_frequency_response():
+    model = FiveDOF.default()
+    fs, f = 200.0, 4.0
+    t = np.arange(int(20 * fs)) / fs
+    y = model.time_response(t, np.sin(2 * np.pi * f * t))
+    assert y.shape == (t.size, 5)
+    steady = np.sqrt(2) * np.sqrt(np.mean(y[-int(5 * fs):] ** 2, axis=0))  # 20 whole cycles
+    np.testing.assert_allclose(steady, np.abs(model.transmissibility([f])[0]), rtol=5e-3)
+
+
+def test_hips_share_one_parameter_and_with_params_changes_both_legs():
+    model = FiveDOF.default()
+    assert [lk.k for lk in model.links].count("k3") == 2
+    stiffer = model.with_params(k3=model.params["k3"] * 10)
+    M, C, K, Cb, Kb = stiffer.matrices()
+    il, ir, lt = (model.mass_names.index(n) for n in ("leg_l", "leg_r", "lower_torso"))
+    assert K[il, lt] == K[ir, lt] == -stiffer.params["k3"]
+    np.testing.assert_allclose(K @ np.ones(5), Kb)  # every row balances a rigid translation
+    np.testing.assert_allclose(C @ np.ones(5), Cb)
+    assert model.params["k3"] != stiffer.params["k3"]  # the original is unchanged
+
+
+def test_augmented_models_use_the_same_machinery():
+    base = FiveDOF.default()
+    # cushion mass between seat and lower torso, plus a backrest link torso <-> base
+    aug = base.augmented(
+        masses={"cushion": 2.0},
+        links=[Link("lower_torso", "cushion", "k6", "c6", "seat"), Link("cushion", "base", "k_cushion", "c_cushion"),
+               Link("torso", "base", "k_backrest", "c_backrest")],
+        params={"k_cushion": 3e5, "c_cushion": 500.0, "k_backrest": 5e3, "c_backrest": 200.0},
+        bounds={"k_backrest": (0.0, 1e5)},
+        drop_links=["seat"],
+    )
+    assert aug.mass_names == ("head", "torso", "lower_torso", "leg_l", "leg_r", "cushion")
+    T = aug.transmissibility([0.01, 4.0])
+    assert T.shape == (2, 6)
+    np.testing.assert_allclose(np.abs(T[0]), 1.0, atol=1e-3)
+    assert aug.bounds["k_backrest"] == (0.0, 1e5) and aug.bounds["k_cushion"][0] == 0.0
+    assert abs(aug.apparent_mass([0.01])[0]) == pytest.approx(77.0, rel=1e-4)
+
+
+@pytest.mark.parametrize("masses, links, params, match", [
+    ({"a": 1.0}, (Link("a", "b", "k", "c"),), {"k": 1.0, "c": 1.0}, "ends at 'b', which is neither a mass"),
+    ({"a": -1.0}, (Link("a", "base", "k", "c"),), {"k": 1.0, "c": 1.0}, "mass 'a' = -1.0 kg"),
+    ({"a": 1.0}, (Link("a", "base", "k", "c"),), {"k": 1.0}, "no value for parameter.*c"),
+    ({"a": 1.0}, (Link("a", "base", "k", "c"),), {"k": -5.0, "c": 1.0}, "k = -5.0"),
+    ({"a": 1.0, "b": 1.0}, (Link("a", "base", "k", "c"),), {"k": 1.0, "c": 1.0}, "b are not linked to 'base'"),
+])
+def test_bad_topologies_name_the_fix(masses, links, params, match):
+    with pytest.raises(VibrationError, match=match):
+        LumpedModel(masses, links, params)
+
+
+def test_bad_inputs_name_the_fix():
+    model = one_dof()
+    with pytest.raises(VibrationError, match="unknown parameter.*k9"):
+        model.with_params(k9=1.0)
+    with pytest.raises(VibrationError, match="frequencies"):
+        model.transmissibility([-1.0])
+    with pytest.raises(VibrationError, match="uniform, increasing time base"):
+        model.time_response(np.array([0.0, 0.1, 0.3]), np.zeros(3))
+
+
+def test_apparent_mass_through_chosen_base_links():
+    model = FiveDOF.default()
+    f = np.array([0.0, 0.5, 4.0, 12.0])
+    total = model.apparent_mass(f[1:])
+    by_link = sum(model.apparent_mass(f[1:], through=[name]) for name in ("seat", "floor_l", "floor_r"))
+    np.testing.assert_allclose(by_link, total, rtol=1e-6)
+    # at 0 Hz: static load shares, which add up to the whole body; the seat carries the upper body
+    shares = [model.apparent_mass(f, through=[name])[0] for name in ("seat", "floor_l", "floor_r")]
+    assert sum(shares).real == pytest.approx(model.total_mass_kg, rel=1e-9)
+    seat = model.apparent_mass(f, through=["seat"])
+    assert model.masses["head"] + model.masses["torso"] < seat[0].real < model.total_mass_kg
+    assert abs(seat[1]) == pytest.approx(seat[0].real, rel=0.02)
+    with pytest.raises(VibrationError, match="no base link labelled backrest"):
+        model.apparent_mass(f, through=["backrest"])

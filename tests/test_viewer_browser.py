@@ -1,0 +1,168 @@
+"""Viewer in a real browser: headless Debian Chromium driven by playwright (software WebGL).
+
+One viewer and one browser for the module (start-up is the slow part); each test opens its
+own page, i.e. its own viewer session.
+"""
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from test_viewer_server import N_FRAMES, RATE_HZ, make_trial
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+                 "--disable-gpu", "--no-first-run", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync"]
+VIEWPORT = {"width": 1280, "height": 800}
+#: a pixel differs from the background when a channel differs by more than this
+BACKGROUND_TOL = 12
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(not CHROMIUM.exists(), reason="/usr/bin/chromium is not installed (apt-get install chromium)"),
+]
+
+
+@pytest.fixture(scope="module")
+def viewer(tmp_path_factory: pytest.TempPathFactory):
+    from viewer.app import ViewerApp
+
+    results = tmp_path_factory.mktemp("results")
+    make_trial(results / "T1", n_frames=N_FRAMES)
+    app = ViewerApp(results, port=0, predict=False).start()
+    try:
+        yield app
+    finally:
+        app.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with tempfile.TemporaryDirectory() as profile, sync_api.sync_playwright() as p:
+        ctx = p.chromium.launch_persistent_context(profile, executable_path=str(CHROMIUM), headless=True,
+                                                   args=CHROMIUM_ARGS, viewport=VIEWPORT)
+        try:
+            yield ctx
+        finally:
+            ctx.close()
+
+
+def open_session(viewer, browser):
+    """A new page on the viewer; returns (page, its Session, seconds from goto to the first frame)."""
+    before = set(viewer.sessions)
+    page = browser.new_page()
+    t0 = time.perf_counter()
+    page.goto(viewer.url)
+    page.get_by_text("Frame 1 / ").wait_for(timeout=30_000)
+    first_view_s = time.perf_counter() - t0
+    deadline = time.perf_counter() + 10
+    while not set(viewer.sessions) - before and time.perf_counter() < deadline:
+        time.sleep(0.05)
+    (cid,) = set(viewer.sessions) - before
+    return page, viewer.sessions[cid], first_view_s
+
+
+def screenshot(page) -> np.ndarray:
+    import cv2
+
+    png = page.screenshot()
+    return cv2.cvtColor(cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+
+
+def foreground_fraction(img: np.ndarray, box: tuple[int, int, int, int], background: np.ndarray) -> float:
+    """Share of pixels in box (x0, y0, x1, y1) that differ from the background colour."""
+    x0, y0, x1, y1 = box
+    patch = img[y0:y1, x0:x1].astype(int)
+    return float((np.abs(patch - background).max(axis=2) > BACKGROUND_TOL).mean())
+
+
+def wait_for(predicate, timeout_s: float = 10.0) -> bool:
+    deadline = time.perf_counter() + timeout_s
+    while time.perf_counter() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return predicate()
+
+
+def test_manikin_is_drawn_where_the_camera_looks(viewer, browser, tmp_path: Path) -> None:
+    page, session, first_view_s = open_session(viewer, browser)
+    try:
+        print(f"\ntime to first view: {first_view_s:.2f} s (session built in {session.build_s:.2f} s)")
+        assert first_view_s < 20.0  # software WebGL on a shared 2-core machine; ~2-5 s when idle
+        assert session.manikin is not None and session.client.camera.look_at is not None
+        time.sleep(1.0)  # let SwiftShader draw the frame
+        img = screenshot(page)
+        background = np.median(img[VIEWPORT["height"] - 40:, 200:600].reshape(-1, 3), axis=0)
+        # the camera looks just above the pelvis: the manikin fills the middle of the 3-D view
+        cx, cy = VIEWPORT["width"] // 2, VIEWPORT["height"] // 2
+        centre = (cx - 60, cy - 60, cx + 60, cy + 60)
+        corner = (20, 200, 140, 320)
+        assert foreground_fraction(img, centre, background) > 0.4
+        assert foreground_fraction(img, corner, background) < 0.05
+        # hide the manikin: the same pixels turn to background, so they were the manikin
+        with session.client.atomic():
+            for node in session.manikin.nodes.values():
+                node.visible = False
+        session.client.flush()
+        time.sleep(1.0)
+        assert foreground_fraction(screenshot(page), centre, background) < 0.25
+        for node in session.manikin.nodes.values():
+            node.visible = True
+    finally:
+        page.close()
+
+
+def test_play_advances_the_frame_counter(viewer, browser) -> None:
+    page, session, _ = open_session(viewer, browser)
+    try:
+        page.get_by_role("button", name="Play").click()
+        assert wait_for(lambda: session.playback.frame >= N_FRAMES - 1, timeout_s=N_FRAMES / RATE_HZ + 5)
+        page.get_by_text(f"Frame {N_FRAMES} / {N_FRAMES}").wait_for(timeout=10_000)
+        rate = session.playback.updates_per_s
+        print(f"\nplayback: {session.playback.updates} updates in {session.playback.play_seconds:.2f} s "
+              f"= {rate:.1f} updates/s (capture {RATE_HZ:g} Hz)")
+        assert session.playback.play_seconds < 2.0 * N_FRAMES / RATE_HZ  # wall clock kept
+        assert rate > 0.3 * RATE_HZ
+        page.get_by_role("button", name="Step back").click()
+        page.get_by_text(f"Frame {N_FRAMES - 1} / {N_FRAMES}").wait_for(timeout=10_000)
+    finally:
+        page.close()
+
+
+def test_stature_slider_changes_the_posture(viewer, browser) -> None:
+    page, session, _ = open_session(viewer, browser)
+    try:
+        page.get_by_role("tab", name="Knowledge base").click()
+        head_before = np.array(session.manikin.nodes["head"].position)
+        stature = page.get_by_text("Stature (m)")
+        stature.wait_for(timeout=10_000)
+        field = page.locator("div", has=stature).locator("input").last
+        field.fill("1.95")
+        field.press("Enter")
+        assert wait_for(lambda: session.manikin.skeleton.subject.stature_m == pytest.approx(1.95))
+        assert np.array(session.manikin.nodes["head"].position)[2] > head_before[2] + 0.05
+        assert "neutral seated posture" in session.panels.kb.info.content
+    finally:
+        page.close()
+
+
+def test_each_browser_has_its_own_playback(viewer, browser) -> None:
+    page_a, a, _ = open_session(viewer, browser)
+    page_b, b, _ = open_session(viewer, browser)
+    try:
+        page_a.get_by_role("button", name="Step forward").click()
+        assert wait_for(lambda: a.playback.frame == 1)
+        assert b.playback.frame == 0 and "Frame 1 / " in b.panels.trial.counter.content
+        n = len(viewer.sessions)
+        page_b.close()
+        assert wait_for(lambda: len(viewer.sessions) == n - 1)  # closing a browser frees its state
+        assert b.closed
+    finally:
+        page_a.close()

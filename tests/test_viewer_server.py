@@ -1,0 +1,314 @@
+"""Viewer, server side (no browser): results reading, scene graph, lifecycle, sessions."""
+from __future__ import annotations
+
+import json
+import socket
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pinocchio as pin
+import pytest
+
+from posture.angle_names import ANGLE_COLUMNS, ANGLE_NAMES
+from posture.atomic import write_csv, write_json
+from skeletons import Subject
+from skeletons.build import build_skeleton
+from skeletons.errors import ViewerError
+
+SUBJECT = Subject(1.80, 72.0, "male", name="S4")
+RATE_HZ = 50.0
+N_FRAMES = 60
+#: knee flexion swings by this much around the neutral seated value over the synthetic trial
+KNEE_SWING_RAD = 0.4
+
+
+def make_trial(folder: Path, *, n_frames: int = N_FRAMES, seed: int = 0) -> Path:
+    """A processed-trial folder (docs/results.md) of a synthetic motion of SUBJECT's skeleton."""
+    rng = np.random.default_rng(seed)
+    sk = build_skeleton(SUBJECT)
+    q = np.tile(sk.neutral_q(), (n_frames, 1))
+    knee = [sk.model.joints[sk.model.getJointId(f"knee_{s}_flexion")].idx_q for s in "lr"]
+    swing = KNEE_SWING_RAD * np.sin(np.linspace(0, 2 * np.pi, n_frames))
+    q[:, knee] += swing[:, None]
+    time_s = np.arange(n_frames) / RATE_HZ
+    labels = list(sk.marker_frames)
+    model = np.array([[sk.marker_positions(qi)[l] for l in labels] for qi in q])
+    measured = model + rng.normal(0, 0.003, model.shape)
+    resid = np.linalg.norm(measured - model, axis=2)
+    folder.mkdir(parents=True, exist_ok=True)
+    np.save(folder / "q.npy", q)
+    np.savez(folder / "markers.npz", labels=np.array(labels), positions_m=measured, rate_hz=RATE_HZ)
+    angles = pd.DataFrame({"time_s": time_s, "seated": 1})
+    for name, col in zip(ANGLE_NAMES, ANGLE_COLUMNS):
+        angles[col] = 100.0 + np.zeros(n_frames)
+    for s in "lr":
+        angles[f"knee_{s}_deg"] = 180.0 - np.degrees(sk.neutral_q()[knee[0]] + swing)
+    write_csv(folder / "angles.csv", angles)
+    res = pd.DataFrame({"time_s": time_s, "rms_m": np.sqrt((resid**2).mean(1)), "max_m": resid.max(1)})
+    for j, l in enumerate(labels):
+        res[f"{l}_m"] = resid[:, j]
+    write_csv(folder / "residuals.csv", res)
+    contacts = pd.DataFrame({"time_s": time_s})
+    for c, fz in (("seat_l", 260.0), ("seat_r", 260.0), ("foot_l", 90.0), ("foot_r", 90.0)):
+        contacts[f"{c}_fx_n"], contacts[f"{c}_fy_n"], contacts[f"{c}_fz_n"] = 0.0, 0.0, fz
+    write_csv(folder / "contacts.csv", contacts)
+    write_json(folder / "summary.json", {
+        "schema": 1, "trial": folder.name,
+        "subject": {"name": SUBJECT.name, "stature_m": SUBJECT.stature_m, "mass_kg": SUBJECT.mass_kg, "sex": SUBJECT.sex},
+        "capture": {"file": "synthetic", "rate_hz": RATE_HZ, "format": "synthetic"}, "frames": n_frames})
+    return folder
+
+
+@pytest.fixture(scope="module")
+def trial_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return make_trial(tmp_path_factory.mktemp("results") / "T1")
+
+
+class FakeClient:
+    """What a Session needs of a viser ClientHandle, backed by the server's shared scene and GUI."""
+
+    def __init__(self, server, client_id: int = 0) -> None:
+        self.scene, self.gui, self.client_id, self._server = server.scene, server.gui, client_id, server
+        self.camera = type("Camera", (), {"position": None, "look_at": None})()
+        self.downloads: list[tuple[str, bytes]] = []
+
+    def atomic(self):
+        return self._server.atomic()
+
+    def flush(self) -> None:
+        self._server.flush()
+
+    def send_file_download(self, name: str, data: bytes) -> None:
+        self.downloads.append((name, data))
+
+
+@pytest.fixture()
+def app_factory():
+    from viewer.app import ViewerApp
+
+    apps = []
+
+    def make(source, **kw):
+        app = ViewerApp(source, port=0, predict=False, **kw).start()
+        apps.append(app)
+        return app
+
+    yield make
+    for app in apps:
+        app.stop()
+
+
+# -- results reading ---------------------------------------------------------------------------
+def test_full_trial_reads_every_file(trial_dir: Path) -> None:
+    from viewer.results import read_trial
+
+    t = read_trial(trial_dir)
+    assert t.finished and t.name == "T1"
+    assert t.q.shape == (N_FRAMES, build_skeleton(SUBJECT).model.nq)
+    assert t.markers.positions_m.shape[0] == N_FRAMES and t.rate_hz == RATE_HZ
+    assert t.n_frames == N_FRAMES
+    assert set(t.missing) == {"torques.csv", "coordinates.mot", "comfort.csv"}
+    assert t.problems()[0] == "torques.csv is missing: no joint torques."
+
+
+def test_half_written_trial_says_what_is_missing(tmp_path: Path) -> None:
+    from viewer.results import list_trials, open_source, read_trial
+
+    folder = make_trial(tmp_path / "batch" / "T2", n_frames=10)
+    (folder / "summary.json").unlink()  # written last: the trial did not finish
+    (folder / "q.npy").write_bytes(b"\x93NUMPY\x01\x00")  # cut short while writing
+    (folder / "angles.csv").write_text("", encoding="utf-8")
+    (tmp_path / "batch" / "not_a_trial").mkdir()
+    assert list_trials(tmp_path / "batch") == [folder]
+    t = read_trial(folder)
+    assert not t.finished and t.q is None and t.angles is None and t.summary is None
+    assert "summary.json" in t.missing
+    assert set(t.unreadable) == {"q.npy", "angles.csv"}
+    lines = t.problems()
+    assert any(l.startswith("summary.json is missing") for l in lines)
+    assert any(l.startswith("q.npy is unreadable") and "fitted posture" in l for l in lines)
+    assert t.n_frames == 10  # residuals, contacts and markers still give the frames
+    assert "no trial folders" in open_source(tmp_path / "batch" / "not_a_trial").describe()
+
+
+def test_missing_source_is_a_one_line_error(tmp_path: Path) -> None:
+    from viewer.results import open_source
+
+    with pytest.raises(ViewerError, match=r"nowhere: no such results folder.*posture batch"):
+        open_source(tmp_path / "nowhere")
+
+
+# -- scene graph -------------------------------------------------------------------------------
+def test_manikin_nodes_follow_forward_kinematics(app_factory, tmp_path: Path) -> None:
+    from viewer import scene as sc
+
+    app = app_factory(tmp_path)
+    sk = build_skeleton(SUBJECT)
+    m = sc.Manikin(app.server.scene, sk, sc.segment_frames(sk))
+    assert set(m.nodes) == set(sk.segments.index)
+    assert m.nodes["thigh_l"].name == "/trial/manikin/thigh_l"
+    q = sk.neutral_q()
+    m.pose(q)
+    data = sk.model.createData()
+    pin.forwardKinematics(sk.model, data, q)
+    knee_jid = sk.model.getJointId("knee_l_flexion")
+    np.testing.assert_allclose(m.nodes["shank_l"].position, data.oMi[knee_jid].translation, atol=1e-6)
+    # a capsule thigh spans the segment length along the limb axis (-z of the hip frame)
+    thigh = m.meshes["thigh_l"]
+    assert thigh.bounds[0, 2] == pytest.approx(-sk.segments.loc["thigh_l", "length_m"], abs=1e-6)
+    before = np.array(m.nodes["foot_l"].position)
+    q2 = q.copy()
+    q2[sk.model.joints[knee_jid].idx_q] += 0.5
+    m.pose(q2)
+    assert np.linalg.norm(np.array(m.nodes["foot_l"].position) - before) > 0.1
+    np.testing.assert_allclose(m.nodes["thigh_l"].position, data.oMi[sk.model.getJointId("hip_l_rotation")].translation, atol=1e-6)
+
+
+def test_session_shows_trial_and_plays_at_capture_rate(app_factory, trial_dir: Path) -> None:
+    from viewer.app import Session
+
+    app = app_factory(trial_dir.parent)
+    s = Session(app, FakeClient(app.server))
+    try:
+        assert s.manikin is not None and s.showing == "trial T1 frame 1"
+        assert "Frame 1 / 60" in s.panels.trial.counter.content
+        assert "knee_l" in s.panels.trial.table.content
+        assert len(s.markers.measured.points) == len(build_skeleton(SUBJECT).marker_frames)
+        assert s.contacts.node is not None and s.contacts.node.points.shape == (4, 2, 3)
+        # seat force 260 N up -> arrow 0.26 m long
+        assert np.linalg.norm(np.diff(s.contacts.node.points[0], axis=0)) == pytest.approx(0.26, abs=1e-3)
+        s.panels.trial.step_fwd.value = True  # what a click does
+        assert s.playback.frame == 1 and "Frame 2 / 60" in s.panels.trial.counter.content
+        s.playback.seek(0)
+        s.playback.play()
+        time.sleep(0.5)
+        s.playback.pause()
+        assert 15 <= s.playback.frame <= 40  # 0.5 s at 50 Hz = frame 25, loose for a busy machine
+        assert s.playback.updates_per_s > 0.5 * RATE_HZ
+        assert s.panels.trial.slider.value == s.playback.frame
+    finally:
+        s.close()
+
+
+def test_empty_results_folder_opens_and_says_so(app_factory, tmp_path: Path) -> None:
+    from viewer.app import Session
+
+    app = app_factory(tmp_path)
+    s = Session(app, FakeClient(app.server))
+    try:
+        assert "no trial folders yet" in s.panels.trial.status.content
+        assert s.manikin is not None  # the KB tab's body, in the neutral seated posture
+        assert "none loaded" in s.panels.kb.info.content
+        np.testing.assert_allclose(s.manikin.nodes["pelvis"].position, app.package.sgrp_m, atol=1e-9)
+    finally:
+        s.close()
+
+
+def test_stature_slider_rebuilds_the_manikin(app_factory, tmp_path: Path) -> None:
+    from viewer.app import Session
+
+    app = app_factory(tmp_path)
+    s = Session(app, FakeClient(app.server))
+    try:
+        head_before = np.array(s.manikin.nodes["head"].position)
+        s.panels.kb.stature.value = 1.95
+        assert s.manikin.skeleton.subject.stature_m == pytest.approx(1.95)
+        assert np.array(s.manikin.nodes["head"].position)[2] > head_before[2] + 0.05
+    finally:
+        s.close()
+
+
+def test_vibration_tab_uses_the_five_dof_model(app_factory, tmp_path: Path) -> None:
+    from posture.vibration import FiveDOF
+    from viewer.app import Session
+
+    app = app_factory(tmp_path)
+    r = app.vibration_response(1.75, 75.0, "male", 4.0, 0.5)
+    t = FiveDOF.for_subject(1.75, 75.0, "male").transmissibility(np.array([4.0]))[0]
+    peak_seat_m = np.sqrt(2) * 0.5 / (2 * np.pi * 4.0) ** 2
+    assert abs(r["displacement_m"]["head"]) == pytest.approx(abs(t[0]) * peak_seat_m, rel=1e-9)
+    assert max(abs(d) for d in r["displacement_m"].values()) * r["exaggeration"] == pytest.approx(0.04)
+    assert "ISO 2631-1" in r["text"] and "uncomfortable" in r["text"]
+    s = Session(app, FakeClient(app.server))
+    try:
+        s.show_vibration()
+        s.show_vibration_step(6)  # a quarter cycle
+        off = s.manikin.offsets_m
+        expected = 0.5 * (off["pelvis"][2] + off["shank_l"][2])  # thigh = half lower torso, half leg
+        assert off["thigh_l"][2] == pytest.approx(expected)
+        assert abs(off["head"][2]) > 0.01
+    finally:
+        s.close()
+
+
+# -- lifecycle ---------------------------------------------------------------------------------
+def test_server_binds_loopback_and_frees_its_port(tmp_path: Path) -> None:
+    from viewer.app import ViewerApp
+
+    app = ViewerApp(tmp_path, port=0, predict=False).start()
+    try:
+        port = app.port
+        assert app.url == f"http://127.0.0.1:{port}/"
+        with socket.create_connection(("127.0.0.1", port), timeout=2):
+            pass
+    finally:
+        app.stop()
+    with socket.socket() as s:  # freed: the port can be bound again
+        s.bind(("127.0.0.1", port))
+
+
+# -- files -------------------------------------------------------------------------------------
+def test_seat_mesh_units(tmp_path: Path) -> None:
+    import trimesh
+
+    from viewer.scene import load_mesh
+
+    path = tmp_path / "seat.stl"
+    trimesh.creation.box(extents=(500.0, 480.0, 80.0)).export(path)
+    assert load_mesh(path, "mm").extents == pytest.approx([0.5, 0.48, 0.08])
+    with pytest.raises(ViewerError, match=r"seat.stl: the mesh is 500 m across.*\(mm\?\)"):
+        load_mesh(path, "m")
+    with pytest.raises(ViewerError, match="units 'feet' are unknown"):
+        load_mesh(path, "feet")
+
+
+def test_exports_glb_and_mp4(app_factory, trial_dir: Path, tmp_path: Path) -> None:
+    import cv2
+    import trimesh
+
+    from viewer import export
+    from viewer.app import Session
+
+    app = app_factory(trial_dir.parent)
+    s = Session(app, FakeClient(app.server))
+    try:
+        glb = export.glb_bytes(s.manikin)
+        loaded = trimesh.load(trimesh.util.wrap_as_stream(glb), file_type="glb")
+        assert set(loaded.geometry) == set(s.manikin.meshes)
+        head = s.manikin.nodes["head"].position
+        assert loaded.geometry["head"].bounds[0][2] == pytest.approx(head[2], abs=0.02)
+    finally:
+        s.close()
+    frames = [np.full((64, 96, 3), 40 * i, np.uint8) for i in range(5)]
+    path = export.write_mp4(tmp_path / "t.mp4", frames, 25.0)
+    cap = cv2.VideoCapture(str(path))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 5 and cap.get(cv2.CAP_PROP_FPS) == pytest.approx(25.0)
+    cap.release()
+    img = export.draw_overlay(np.full((400, 300, 3), 255, np.uint8), "T1", {"knee_l": 95.0}, {"knee_l": "inside"})
+    assert (img[:, :150] < 250).any()
+
+
+def test_view_command_parses_and_rejects_bad_path(tmp_path: Path) -> None:
+    import argparse
+
+    from viewer import commands
+
+    p = argparse.ArgumentParser()
+    commands.add_arguments(p)
+    args = p.parse_args([str(tmp_path), "--port", "0", "--seat-units", "mm"])
+    assert args.host == "127.0.0.1" and args.port == 0 and args.seat_units == "mm"
+    from posture.cli import main
+
+    assert main(["view", str(tmp_path / "missing")]) == 2

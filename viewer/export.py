@@ -1,0 +1,116 @@
+"""Exports for reports: PNG of the current view, GLB of the posed manikin, MP4 of a trial.
+
+PNG and MP4 frames are rendered by the browser (``client.get_render``), so they show exactly
+what the user sees; the MP4 adds the 20 angles as an overlay (OpenCV ``VideoWriter``, mp4v).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Mapping
+
+import cv2
+import numpy as np
+
+from posture.angle_names import ANGLE_NAMES
+from posture.atomic import atomic_path
+from skeletons.errors import ViewerError
+
+#: rendered size of exports, pixels (height, width)
+RENDER_HW = (540, 960)
+#: an MP4 has at most this many frames (the trial is sub-sampled evenly beyond it)
+MP4_MAX_FRAMES = 240
+#: overlay colour of each verdict, BGR
+_VERDICT_BGR = {"inside": (60, 150, 40), "below": (200, 110, 40), "above": (40, 40, 210), "unknown": (90, 90, 90)}
+
+
+def render(client: Any, height: int = RENDER_HW[0], width: int = RENDER_HW[1], timeout_s: float = 30.0) -> np.ndarray:
+    """(H, W, 3) uint8 RGB render of the client's current view."""
+    try:
+        img = client.get_render(height, width, transport_format="png", timeout=timeout_s)
+    except Exception as exc:  # a closed tab or a browser without WebGL
+        raise ViewerError(f"render: the browser did not return a frame ({type(exc).__name__}: {exc}). "
+                          "Keep the viewer tab open and visible, then retry.") from None
+    img = np.asarray(img)
+    if img.shape[-1] == 4:  # transparent background -> white, as on screen
+        alpha = img[..., 3:4].astype(np.float32) / 255.0
+        img = (img[..., :3] * alpha + 255.0 * (1.0 - alpha)).astype(np.uint8)
+    return img
+
+
+def png_bytes(rgb: np.ndarray) -> bytes:
+    ok, buf = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise ViewerError("png: OpenCV could not encode the image. Check the opencv-python-headless install.")
+    return buf.tobytes()
+
+
+def glb_bytes(manikin: Any) -> bytes:
+    """The posed manikin (segment meshes, verdict colours) as binary glTF."""
+    return manikin.posed_scene().export(file_type="glb")
+
+
+def draw_overlay(bgr: np.ndarray, title: str, angles_deg: Mapping[str, float], verdicts: Mapping[str, str]) -> np.ndarray:
+    """Title and the 20 angles (deg), each in its verdict colour, drawn on a BGR frame in place."""
+    font, scale = cv2.FONT_HERSHEY_SIMPLEX, 0.42
+    cv2.putText(bgr, title, (10, 22), font, 0.6, (20, 20, 20), 1, cv2.LINE_AA)
+    for i, name in enumerate(ANGLE_NAMES):
+        v = angles_deg.get(name, math.nan)
+        text = f"{name:<22}{v:6.1f}" if math.isfinite(v) else f"{name:<22}   -"
+        cv2.putText(bgr, text, (10, 44 + 17 * i), font, scale, _VERDICT_BGR.get(verdicts.get(name, "unknown")), 1, cv2.LINE_AA)
+    return bgr
+
+
+def write_mp4(path: str | Path, frames: list[np.ndarray], fps: float) -> Path:
+    """Write RGB frames (all the same size) as an mp4v MP4, atomically."""
+    if not frames:
+        raise ViewerError(f"{path}: no frames to write. Load a trial with q.npy first.")
+    h, w = frames[0].shape[:2]
+    with atomic_path(path) as tmp:
+        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (w, h))
+        if not writer.isOpened():
+            raise ViewerError(f"{path}: OpenCV cannot open an mp4v writer. Check the opencv-python-headless install.")
+        try:
+            for rgb in frames:
+                writer.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        finally:
+            writer.release()
+    return Path(path)
+
+
+def trial_frames(session: Any, max_frames: int = MP4_MAX_FRAMES) -> tuple[list[np.ndarray], float]:
+    """Rendered frames of the session's trial with the angle overlay, and their frame rate."""
+    trial = session.trial
+    if trial is None or trial.q is None or session.manikin is None:
+        raise ViewerError("mp4: no trial posture to film (q.npy or summary.json missing). Load a finished trial.")
+    n = trial.n_frames
+    stride = max(1, math.ceil(n / max_frames))
+    rate = (trial.rate_hz or 1.0) / stride
+    session.playback.pause()
+    frames = []
+    for i in range(0, n, stride):
+        session.show_frame(i)
+        session.client.flush()
+        rgb = render(session.client)
+        angles = session.app.angles_at(trial, i)
+        verdicts, _ = session.app.verdicts(angles)
+        bgr = draw_overlay(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), f"{trial.name}  frame {i + 1}/{n}", angles, verdicts)
+        frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+    return frames, rate
+
+
+def for_session(session: Any, kind: str, out_dir: str | Path | None = None) -> tuple[str, bytes]:
+    """(file name, bytes) of an export of this browser's view: ``png``, ``glb`` or ``mp4``."""
+    stem = session.trial.name if session.trial is not None else "manikin"
+    if kind == "png":
+        return f"{stem}.png", png_bytes(render(session.client))
+    if kind == "glb":
+        if session.manikin is None:
+            raise ViewerError("glb: no manikin shown. Load a trial or pick a body in the KB tab first.")
+        return f"{stem}.glb", glb_bytes(session.manikin)
+    if kind == "mp4":
+        frames, fps = trial_frames(session)
+        folder = Path(out_dir) if out_dir is not None else session.trial.folder
+        path = write_mp4(folder / f"{stem}.mp4", frames, fps)
+        return path.name, path.read_bytes()
+    raise ViewerError(f"export: unknown kind {kind!r}. Use png, glb or mp4.")

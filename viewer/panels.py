@@ -1,0 +1,335 @@
+"""The viewer's GUI, one set per browser: tabs Trial / Knowledge base / Vibration / Gap.
+
+Each panel builds its widgets on a client's ``gui`` and reports what the user did through a
+small callback; the session (``viewer.app``) turns that into scene updates. Panels show
+what the pipeline computed (``posture.comfort``, ``posture.vibration``, ``kb``); they compute
+nothing of their own.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping
+
+import numpy as np
+import pandas as pd
+import viser
+import viser.uplot as uplot
+
+from posture.angle_names import ANGLE_COLUMNS, ANGLE_NAMES
+
+#: marker shown in the angle table for each comfort verdict (posture.comfort verdicts)
+VERDICT_MARK = {"inside": "✓ inside", "below": "▼ below", "above": "▲ above", "unknown": "·"}
+#: RGB of each verdict, for the manikin's segments
+VERDICT_RGB = {"inside": (90, 170, 110), "below": (70, 120, 210), "above": (210, 70, 60), "unknown": (200, 200, 205)}
+#: plot colours, cycled over series
+PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+
+
+def angle_table_markdown(values_deg: Mapping[str, float], verdicts: Mapping[str, str],
+                         ranges: Mapping[str, tuple[float, float]] | None = None) -> str:
+    """Markdown table of the 20 angles: verdict mark, value and comfort range, degrees."""
+    lines = ["| angle | deg | range | comfort |", "|---|---:|---|---|"]
+    for name in ANGLE_NAMES:
+        v = values_deg.get(name, math.nan)
+        verdict = verdicts.get(name, "unknown")
+        lo, hi = (ranges or {}).get(name, (math.nan, math.nan))
+        rng = f"{lo:.0f}–{hi:.0f}" if math.isfinite(lo) and math.isfinite(hi) else "–"
+        shown = f"{v:.1f}" if v is not None and math.isfinite(v) else "–"
+        lines.append(f"| {name} | {shown} | {rng} | {VERDICT_MARK.get(verdict, '·')} |")
+    return "\n".join(lines)
+
+
+#: segment that shows each angle's verdict (the distal segment of the joint)
+ANGLE_SEGMENT = {
+    "neck_flexion": "head", "trunk_inclination": "thorax",
+    **{f"{a}_{s}": f"{seg}_{s}" for s in "lr" for a, seg in (
+        ("shoulder_flexion", "upper_arm"), ("shoulder_abduction", "upper_arm"), ("elbow", "forearm"),
+        ("wrist_flexion", "hand"), ("wrist_deviation", "hand"), ("trunk_thigh", "thigh"),
+        ("hip_abduction", "thigh"), ("knee", "shank"), ("ankle", "foot"))},
+}
+#: when several angles colour one segment, the worst verdict wins
+_VERDICT_RANK = {"unknown": 0, "inside": 1, "below": 2, "above": 2}
+
+
+def segment_colours(verdicts: Mapping[str, str]) -> dict[str, tuple[int, int, int]]:
+    """RGB per segment from the comfort verdicts of its angles (segments without one: none)."""
+    worst: dict[str, str] = {}
+    for angle, verdict in verdicts.items():
+        seg = ANGLE_SEGMENT.get(angle)
+        if seg and _VERDICT_RANK.get(verdict, 0) > _VERDICT_RANK.get(worst.get(seg, "unknown"), 0):
+            worst[seg] = verdict
+    return {seg: VERDICT_RGB[v] for seg, v in worst.items()}
+
+
+def gap_markdown(trial: Any, top: int = 8) -> str:
+    """Where the fitted model and the measured markers disagree most (residuals.csv)."""
+    r = trial.residuals
+    if r is None:
+        return "residuals.csv is missing: no model-versus-measurement gap to show."
+    cols = [c for c in r.columns if c.endswith("_m") and c not in ("rms_m", "max_m")]
+    if not cols:
+        return "residuals.csv has no per-marker columns."
+    med = r[cols].median(skipna=True).dropna().sort_values(ascending=False)
+    lines = ["**Largest marker residuals** (median over frames, model − measured)", "",
+             "| marker | mm |", "|---|---:|"]
+    lines += [f"| {c[:-2]} | {1e3 * v:.1f} |" for c, v in med.head(top).items()]
+    if "rms_m" in r:
+        lines.append(f"\nTrial r.m.s. {1e3 * float(r['rms_m'].median()):.1f} mm (median over frames). "
+                     "Residual lines (red) join each measured marker to the model's.")
+    return "\n".join(lines)
+
+
+def problems_markdown(lines: list[str]) -> str:
+    return "\n".join(f"- ⚠ {line}" for line in lines) if lines else "All result files present."
+
+
+def replace_uplot(gui: Any, container: Any, old: viser.GuiUplotHandle, data: tuple[np.ndarray, ...],
+                  series: tuple[Any, ...], **options: Any) -> viser.GuiUplotHandle:
+    """A uPlot with new series in the old one's place (uPlot keeps its series once drawn)."""
+    order = old.order
+    old.remove()
+    with container:
+        return gui.add_uplot(data=data, series=series, order=order, scales={"x": uplot.Scale(time=False)}, **options)
+
+
+class Playback:
+    """Play/pause/step through ``n_frames`` at ``rate_hz`` (wall clock), one per browser.
+
+    ``on_frame(i)`` is called for every frame shown; the loop thread runs only while playing
+    and is joined by ``close``. ``updates`` counts frames shown while playing (for the rate).
+    """
+
+    def __init__(self, n_frames: int, rate_hz: float, on_frame: Callable[[int], None], *, loop: bool = False) -> None:
+        self.n_frames, self.rate_hz, self.on_frame, self.loop = n_frames, rate_hz, on_frame, loop
+        self.frame = 0
+        self.updates = 0
+        self.play_seconds = 0.0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    @property
+    def playing(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def updates_per_s(self) -> float:
+        return self.updates / self.play_seconds if self.play_seconds > 0 else 0.0
+
+    def play(self) -> None:
+        if self.playing or self.n_frames < 2:
+            return
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._loop, name="posture-playback", daemon=True)
+        self._thread.start()
+
+    def pause(self) -> None:
+        self._stop.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+        self._thread = None
+
+    close = pause
+
+    def step(self, delta: int) -> None:
+        self.seek(self.frame + delta)
+
+    def seek(self, frame: int) -> None:
+        frame = int(min(max(frame, 0), self.n_frames - 1))
+        if frame != self.frame:
+            self.frame = frame
+            self.on_frame(frame)
+
+    def _loop(self) -> None:
+        # frames follow the wall clock, so playback keeps the capture rate even when an
+        # update is slow (frames are skipped, never slowed down)
+        start_frame, t0 = self.frame, time.perf_counter()
+        if start_frame >= self.n_frames - 1:
+            start_frame = 0
+        while not self._stop.is_set():
+            ticks = start_frame + int((time.perf_counter() - t0) * self.rate_hz)
+            target = ticks % self.n_frames if self.loop else min(ticks, self.n_frames - 1)
+            if target != self.frame:
+                self.seek(target)
+                self.updates += 1
+            if not self.loop and target == self.n_frames - 1:
+                break
+            next_t = t0 + (ticks + 1 - start_frame) / self.rate_hz
+            self._stop.wait(max(0.0, next_t - time.perf_counter()))
+        self.play_seconds += time.perf_counter() - t0
+
+
+@dataclass
+class TrialPanel:
+    """Trial tab: trial picker, status, play/pause/step/scrub, frame counter, angles."""
+
+    trial_names: list[str]
+    status: viser.GuiMarkdownHandle
+    picker: viser.GuiDropdownHandle | None
+    slider: viser.GuiSliderHandle
+    counter: viser.GuiMarkdownHandle
+    play: viser.GuiButtonHandle
+    pause: viser.GuiButtonHandle
+    step_back: viser.GuiButtonHandle
+    step_fwd: viser.GuiButtonHandle
+    table: viser.GuiMarkdownHandle
+    plot_group: viser.GuiDropdownHandle
+    plot: viser.GuiUplotHandle
+    gui: Any
+    tab: Any
+
+    @classmethod
+    def build(cls, gui: Any, tab: Any, trial_names: list[str]) -> "TrialPanel":
+        picker = gui.add_dropdown("Trial", tuple(trial_names), initial_value=trial_names[0]) if len(trial_names) > 1 else None
+        status = gui.add_markdown("")
+        slider = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0)
+        counter = gui.add_markdown("Frame –")
+        play = gui.add_button("Play")
+        pause = gui.add_button("Pause")
+        step_back = gui.add_button("Step back")
+        step_fwd = gui.add_button("Step forward")
+        table = gui.add_markdown("")
+        groups = tuple(sorted({name.rsplit("_", 1)[0] if name[-2:] in ("_l", "_r") else name for name in ANGLE_NAMES},
+                              key=lambda g: [n.startswith(g) for n in ANGLE_NAMES].index(True)))
+        plot_group = gui.add_dropdown("Plot", groups, initial_value="knee")
+        plot = gui.add_uplot(
+            data=(np.zeros(2), np.zeros(2)), series=(uplot.Series(label="t (s)"), uplot.Series(label="–")),
+            title="Angle over time (deg)", scales={"x": uplot.Scale(time=False)}, aspect=1.6,
+        )
+        return cls(trial_names, status, picker, slider, counter, play, pause, step_back, step_fwd, table, plot_group,
+                   plot, gui, tab)
+
+    def set_length(self, n_frames: int) -> None:
+        self.slider.max = max(n_frames - 1, 1)
+        self.slider.disabled = n_frames < 2
+        for b in (self.play, self.pause, self.step_back, self.step_fwd):
+            b.disabled = n_frames < 2
+
+    def show_counter(self, frame: int, n_frames: int, rate_hz: float | None) -> None:
+        t = f" · t = {frame / rate_hz:.2f} s · {rate_hz:g} Hz" if rate_hz else ""
+        self.counter.content = f"**Frame {frame + 1} / {n_frames}**{t}"
+
+    def show_plot(self, angles: pd.DataFrame | None) -> None:
+        """Plot the chosen angle group (left/right together) over time, degrees."""
+        group = self.plot_group.value
+        cols = [c for c in ANGLE_COLUMNS if c == f"{group}_deg" or c in (f"{group}_l_deg", f"{group}_r_deg")]
+        present = [c for c in cols if angles is not None and c in angles]
+        if angles is None or "time_s" not in angles or not present:
+            data = (np.zeros(2), np.full(2, np.nan))
+            series = (uplot.Series(label="t (s)"), uplot.Series(label="angles.csv missing"))
+        else:
+            data = (angles["time_s"].to_numpy(float),) + tuple(angles[c].to_numpy(float) for c in present)
+            series = (uplot.Series(label="t (s)"),) + tuple(
+                uplot.Series(label=c, stroke=PALETTE[i % len(PALETTE)], width=2) for i, c in enumerate(present))
+        self.plot = replace_uplot(self.gui, self.tab, self.plot, data, series, title="Angle over time (deg)", aspect=1.6)
+
+
+@dataclass
+class KbPanel:
+    """Knowledge-base tab: stature, mass, sex -> the predicted posture, its uncertainty and flags."""
+
+    stature: viser.GuiSliderHandle
+    mass: viser.GuiSliderHandle
+    sex: viser.GuiDropdownHandle
+    info: viser.GuiMarkdownHandle
+
+    @classmethod
+    def build(cls, gui: Any, *, stature_m: float = 1.75, mass_kg: float = 75.0, sex: str = "male") -> "KbPanel":
+        stature = gui.add_slider("Stature (m)", min=1.40, max=2.10, step=0.01, initial_value=round(stature_m, 2))
+        mass = gui.add_slider("Mass (kg)", min=40.0, max=150.0, step=0.5, initial_value=round(mass_kg * 2) / 2)
+        sex_dd = gui.add_dropdown("Sex", ("female", "male"), initial_value=sex)
+        info = gui.add_markdown("Move a slider to show this body's predicted posture.")
+        return cls(stature, mass, sex_dd, info)
+
+    def body(self) -> tuple[float, float, str]:
+        return float(self.stature.value), float(self.mass.value), str(self.sex.value)
+
+    def on_change(self, callback: Callable[[float, float, str], None]) -> None:
+        for handle in (self.stature, self.mass, self.sex):
+            handle.on_update(lambda _: callback(*self.body()))
+
+
+@dataclass
+class VibrationPanel:
+    """Vibration tab: frequency and seat amplitude -> 5-DOF response, transmissibility, ISO label."""
+
+    freq: viser.GuiSliderHandle
+    amplitude: viser.GuiSliderHandle
+    animate: viser.GuiCheckboxHandle
+    info: viser.GuiMarkdownHandle
+    plot: viser.GuiUplotHandle
+    gui: Any
+    tab: Any
+
+    @classmethod
+    def build(cls, gui: Any, tab: Any) -> "VibrationPanel":
+        freq = gui.add_slider("Frequency (Hz)", min=0.5, max=20.0, step=0.1, initial_value=4.0)
+        amplitude = gui.add_slider("Seat r.m.s. (m/s²)", min=0.05, max=3.0, step=0.05, initial_value=0.5)
+        animate = gui.add_checkbox("Animate body", initial_value=False)
+        info = gui.add_markdown("")
+        plot = gui.add_uplot(
+            data=(np.zeros(2), np.full(2, np.nan)), series=(uplot.Series(label="f (Hz)"), uplot.Series(label="–")),
+            title="Transmissibility |body / seat|", scales={"x": uplot.Scale(time=False)}, aspect=1.4,
+        )
+        return cls(freq, amplitude, animate, info, plot, gui, tab)
+
+    def show_transmissibility(self, freq_hz: np.ndarray, magnitude: np.ndarray, names: list[str], chosen_hz: float) -> None:
+        """Curves (F, n) of |T| and, as large points, each curve's value at the chosen frequency."""
+        i = int(np.argmin(np.abs(freq_hz - chosen_hz)))
+        marked = np.full(freq_hz.shape, np.nan)
+        marked[i] = float(np.max(magnitude[i]))
+        series = [uplot.Series(label="f (Hz)")]
+        series += [uplot.Series(label=n, stroke=PALETTE[k % len(PALETTE)], width=2) for k, n in enumerate(names)]
+        series.append(uplot.Series(label=f"{freq_hz[i]:.1f} Hz", stroke="#000000", width=0,
+                                   points={"show": True, "size": 10, "fill": "#000000"}))
+        data = (freq_hz,) + tuple(magnitude[:, k] for k in range(magnitude.shape[1])) + (marked,)
+        self.plot = replace_uplot(self.gui, self.tab, self.plot, data, tuple(series),
+                                  title="Transmissibility |body / seat|", aspect=1.4)
+
+
+@dataclass
+class ExportPanel:
+    """Export buttons: PNG of the view, GLB of the posed manikin, MP4 of the trial."""
+
+    png: viser.GuiButtonHandle
+    glb: viser.GuiButtonHandle
+    mp4: viser.GuiButtonHandle
+    info: viser.GuiMarkdownHandle
+
+    @classmethod
+    def build(cls, gui: Any) -> "ExportPanel":
+        return cls(gui.add_button("PNG of the view"),
+                   gui.add_button("GLB of the manikin"),
+                   gui.add_button("MP4 of the trial"),
+                   gui.add_markdown(""))
+
+
+@dataclass
+class Panels:
+    """All tabs of one browser."""
+
+    tabs: viser.GuiTabGroupHandle
+    trial: TrialPanel
+    kb: KbPanel
+    vibration: VibrationPanel
+    gap: viser.GuiMarkdownHandle
+    export: ExportPanel
+    source: viser.GuiMarkdownHandle
+
+    @classmethod
+    def build(cls, gui: Any, trial_names: list[str], source_text: str) -> "Panels":
+        source = gui.add_markdown(f"**posture** · {source_text}")
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Trial") as tab:
+            trial = TrialPanel.build(gui, tab, trial_names or ["(no trial)"])
+            with gui.add_folder("Export", expand_by_default=False):
+                export = ExportPanel.build(gui)
+        with tabs.add_tab("Knowledge base"):
+            kb = KbPanel.build(gui)
+        with tabs.add_tab("Vibration") as tab:
+            vibration = VibrationPanel.build(gui, tab)
+        with tabs.add_tab("Gap"):
+            gap = gui.add_markdown("")
+        return cls(tabs, trial, kb, vibration, gap, export, source)
