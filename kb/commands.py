@@ -56,6 +56,16 @@ def _print_query(d: dict) -> None:
         f"{s['name']} ({s['sex']}, {s['stature_m']:.2f} m, {s['mass_kg']:.0f} kg)" for s in d["nearest_subjects"]))
 
 
+def _read_truth(path: Path) -> pd.DataFrame:
+    from skeletons.errors import KnowledgeBaseError
+
+    try:
+        return pd.read_csv(path)
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise KnowledgeBaseError(f"{path}: cannot read the truth table ({exc}). "
+                                 "Give a CSV with a name column and one column per quantity.") from None
+
+
 def run(args: argparse.Namespace) -> int:
     import kb
 
@@ -74,6 +84,6 @@ def run(args: argparse.Namespace) -> int:
             print(f"{counts['n_bodies']} bodies ({counts['n_excluded']} impossible bodies left out)")
         _print_table(table, args.json)
     else:
-        truth = pd.read_csv(args.truth) if args.truth else None
+        truth = _read_truth(args.truth) if args.truth else None
         _print_table(kb.validate(base, truth=truth), args.json)
     return 0

@@ -103,6 +103,17 @@ def _nugget(method: str, params: dict[str, float]) -> float:
     return {"linear": 1.0, "rbf": params.get("smoothing", 0.0), "gp": params.get("noise_ratio", 0.0)}[method]
 
 
+def _inverse(m: np.ndarray) -> np.ndarray:
+    """Inverse of a symmetric matrix; the pseudo-inverse where it is singular (e.g. one stature only)."""
+    try:
+        inv = np.linalg.inv(m)
+        if np.isfinite(inv).all() and np.allclose(inv @ m, np.eye(len(m)), atol=1e-6):
+            return inv
+    except np.linalg.LinAlgError:
+        pass
+    return np.linalg.pinv(m, hermitian=True)
+
+
 def _quadratic(x: np.ndarray, m: np.ndarray) -> np.ndarray:
     """(N,) ``x_i' m x_i`` for the rows of ``x``."""
     return ((x @ m) * x).sum(1)
@@ -114,16 +125,19 @@ class _Fit:
     def __init__(self, method: str, params: dict[str, float], z: np.ndarray, y: np.ndarray,
                  female: np.ndarray | None = None):
         self.method, self.params, self.z = method, params, z
+        if female is not None and np.ptp(np.asarray(female, float)) == 0:
+            female = None  # one sex only: no sex term to estimate
         self.uses_sex = female is not None
         n = len(z)
         h = _basis(z, female)
         self.nugget = _nugget(method, params)
-        self.a_inv = np.linalg.inv(_kernel(method, params, z, z) + self.nugget * np.eye(n))
-        self.aih = self.a_inv @ h
-        self.m_inv = np.linalg.pinv(h.T @ self.aih)
-        q = self.a_inv - self.aih @ self.m_inv @ self.aih.T
+        a = _kernel(method, params, z, z) + self.nugget * np.eye(n)
+        # inverse of the bordered (saddle-point) matrix [[A, H], [H', 0]]: its top-left block is Q,
+        # its bottom-left block maps y to the trend coefficients; stable also where A is indefinite (rbf)
+        self.b_inv = _inverse(np.block([[a, h], [h.T, np.zeros((h.shape[1], h.shape[1]))]]))
+        q = self.b_inv[:n, :n]
         self.w = q @ y
-        self.beta = self.m_inv @ self.aih.T @ y
+        self.beta = self.b_inv[n:, :n] @ y
         self.loo_residual = self.w / np.diag(q)[:, None]
         dof = max(n - np.linalg.matrix_rank(h), 1)
         if method == "rbf":
@@ -142,9 +156,8 @@ class _Fit:
             return mean, None
         if self.method == "rbf":
             return mean, self.s2 * (1 + _quadratic(h, self.hth_inv))[:, None]
-        r = h - k @ self.aih
-        kss = 1.0 if self.method == "gp" else 0.0
-        shrink = kss + self.nugget - _quadratic(k, self.a_inv) + _quadratic(r, self.m_inv)
+        kss = 1.0 if self.method == "gp" else 0.0  # kriging variance: c0 - [k, h]' B^-1 [k, h]
+        shrink = kss + self.nugget - _quadratic(np.hstack([k, h]), self.b_inv)
         return mean, self.s2 * np.clip(shrink, 0.0, None)[:, None]
 
 
@@ -212,13 +225,20 @@ def _gp_params(z: np.ndarray, y: np.ndarray, sex: np.ndarray, sex_mode: str) -> 
     for rows in groups:
         female = (sex[rows] == "female") if sex_mode == "factor" else None
         h = _basis(z[rows], female)
-        n, m = int(rows.sum()), np.linalg.matrix_rank(h)
-        for g, params in enumerate(grid):
-            fit = _Fit("gp", params, z[rows], y[rows], female)
-            quad = np.maximum(fit.s2 * max(n - m, 1), 1e-300)
-            logdet_a = -np.linalg.slogdet(fit.a_inv)[1]
-            logdet_m = np.linalg.slogdet(h.T @ fit.aih)[1]
-            loglik[g] += -0.5 * (n - m) * np.log(quad) - 0.5 * logdet_a - 0.5 * logdet_m
+        n, m = int(rows.sum()), h.shape[1]
+        g = 0
+        for lengthscale in LENGTHSCALE_GRID:
+            # one eigendecomposition per length scale serves every noise ratio: A = V (e + r) V'
+            e, v = np.linalg.eigh(_kernel("gp", {"lengthscale": lengthscale}, z[rows], z[rows]))
+            ht, yt = v.T @ h, v.T @ y[rows]
+            for ratio in NOISE_GRID:
+                d = 1.0 / np.maximum(e + ratio, 1e-12)
+                mm = ht.T @ (d[:, None] * ht)                      # H' A^-1 H
+                hy = ht.T @ (d[:, None] * yt)                      # H' A^-1 y
+                quad = (d[:, None] * yt**2).sum(0) - (hy * np.linalg.solve(mm, hy)).sum(0)  # y' Q y
+                loglik[g] += (-0.5 * (n - m) * np.log(np.maximum(quad, 1e-300))
+                              + 0.5 * np.log(d).sum() - 0.5 * np.linalg.slogdet(mm)[1])
+                g += 1
     return [grid[g] for g in loglik.argmax(0)]
 
 

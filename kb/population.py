@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy.stats import norm
+from scipy.special import ndtr  # standard normal CDF (scipy.stats costs seconds to import)
 
 from posture.comfort import comfort_table
 from skeletons.datafiles import data_path
@@ -98,9 +98,10 @@ def accommodation(kb: KnowledgeBase, bodies: pd.DataFrame | None = None, *, sour
     rows, all_inside = [], np.ones(len(pred), bool)
     for r in ranges.itertuples():
         mean, sd = pred.value(f"{r.angle}_deg")
+        sd = np.maximum(sd, 1e-12)  # a constant angle: probability 0 or 1
         inside = (mean >= r.low_deg) & (mean <= r.high_deg)
         all_inside &= inside
-        p = norm.cdf((r.high_deg - mean) / sd) - norm.cdf((r.low_deg - mean) / sd)
+        p = ndtr((r.high_deg - mean) / sd) - ndtr((r.low_deg - mean) / sd)
         rows.append({"angle": r.angle, "low_deg": r.low_deg, "high_deg": r.high_deg,
                      "share_inside": inside.mean(), "share_below": (mean < r.low_deg).mean(),
                      "share_above": (mean > r.high_deg).mean(), "expected_share_inside": p.mean()})

@@ -89,8 +89,10 @@ def check_bodies(stature_m: Any, mass_kg: Any, *, where: str = "query") -> tuple
 
 def _sexes(sex: Any, n: int, known: tuple[str, ...], where: str) -> np.ndarray:
     """(n,) "female"/"male", or "" for a query that ignores sex."""
-    raw = np.broadcast_to(np.asarray([""] if sex is None else sex, dtype=object), (n,)) if np.ndim(sex) == 0 \
-        else np.asarray(sex, dtype=object)
+    if sex is None or np.ndim(sex) == 0:
+        raw = np.full(n, "" if sex is None else sex, dtype=object)
+    else:
+        raw = np.asarray(sex, dtype=object)
     if raw.shape != (n,):
         raise KnowledgeBaseError(f"{where}: {raw.shape[0]} sex values for {n} bodies. Pass one sex, or one per body.")
     out = np.empty(n, dtype="<U6")

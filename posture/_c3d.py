@@ -1,4 +1,4 @@
-"""C3D through ezc3d: the reading done inside the guarded worker, and the writer.
+"""C3D through ezc3d: the reading done inside the guarded worker, its assembly into a RawCapture, the writer.
 
 ``read_c3d_fields`` runs in a separate process (``posture._c3d_guard``) because a malformed
 parameter section can crash ezc3d itself; it returns plain picklable values only.
@@ -9,6 +9,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from skeletons.errors import CaptureError
+
+from ._c3d_guard import run_guarded
+from ._c3d_header import check_c3d_header, read_points_direct
+from ._raw import RawCapture
 
 #: POINT groups in which Vicon lists model outputs stored as points (not markers)
 MODEL_OUTPUT_GROUPS = ("ANGLES", "FORCES", "MOMENTS", "POWERS")
@@ -70,6 +76,45 @@ def read_c3d_fields(path: str) -> dict[str, Any]:
         "analog_channels": int(np.asarray(c["data"]["analogs"]).shape[1]),
         "analog_rate_hz": float(c["header"]["analogs"]["frame_rate"]),
     }
+
+
+def read_c3d(path: Path, timeout_s: float) -> RawCapture:
+    """A C3D as a RawCapture: header checked here, points read by ezc3d in a guarded child process."""
+    header = check_c3d_header(path)
+    status, fields = run_guarded(read_c3d_fields, str(path), where=path, timeout_s=timeout_s)
+    if status != "ok":
+        raise CaptureError(f"{path.name}: not a readable C3D file ({fields}). Check it is a C3D file and "
+                           "export it again from the capture software.")
+    positions = fields["positions"]
+    notes: list[str] = []
+    n_points = positions.shape[1]
+    labels = list(fields["labels"][:n_points])
+    if len(fields["labels"]) > n_points:
+        notes.append(f"POINT:LABELS has {len(fields['labels'])} entries but POINT:USED is {fields['n_used']}; "
+                     f"cut to {n_points}")
+    labels += [f"unnamed_{i + 1}" for i in range(len(labels), n_points)]
+    declared = header["last_frame"] - header["first_frame"] + 1
+    if positions.shape[0] < declared < 65535:  # 16-bit header frame fields saturate
+        raise CaptureError(f"{path.name}: truncated: the header declares {declared} frames but the file holds "
+                           f"{positions.shape[0]}. Export it again from the capture software.")
+    residuals = fields["residuals"]
+    if header["analog_per_frame"] > 0 and fields["analog_channels"] == 0 and header["processor"] == "Intel":
+        # ezc3d skips analog values it has no ANALOG parameters for, and so reads the frames shifted
+        positions, residuals = read_points_direct(path, header)
+        positions = positions[:, :n_points]
+        residuals = residuals[:, :n_points]
+        notes.append(f"the header declares {header['analog_per_frame']} analog values per frame that the ANALOG "
+                     "group does not describe; points read directly from the data block")
+    positions = np.where((residuals < 0)[..., None], np.nan, positions)
+    y_screen = (fields["y_screen"] or "").strip().lower()
+    up_hint = y_screen if len(y_screen) == 2 and y_screen[0] in "+-" and y_screen[1] in "xyz" else None
+    return RawCapture(
+        format="c3d", labels=labels, positions=positions, rate_hz=fields["rate_hz"], units=fields["units"] or None,
+        vendor=fields["vendor"], up_hint=up_hint, up_hint_source="POINT:Y_SCREEN", first_frame=fields["first_frame"],
+        notes=notes, extras={"model_outputs": fields["model_outputs"], "analog_channels": fields["analog_channels"],
+                             "analog_rate_hz": fields["analog_rate_hz"], "storage": header["processor"]
+                             + (" float" if header["float"] else " int16")},
+    )
 
 
 def write_c3d_file(path: Path, labels: list[str], positions_mm: np.ndarray, rate_hz: float, first_frame: int = 0) -> None:

@@ -4,8 +4,9 @@ ezc3d can segfault on malformed files (BTKData c3d.org/sample18/bad_parameter_se
 ``ignore_bad_formatting`` is on). Each call runs in a child ``fork``ed from the caller, after the
 modules the child needs are imported here (so the child takes no import lock): no interpreter
 start-up and no re-import of the caller's ``__main__`` (which ``spawn``/``forkserver`` would do),
-so a call costs one copy-on-write fork plus pickling the result through a pipe (measured in
-``tests/test_capture_c3d_guard.py``: about 10-30 ms per file). A crash or a hang kills only the child.
+so a call costs one copy-on-write fork plus pickling the result through a pipe (measured by
+``tests/test_capture_c3d_guard.py`` on the shared 2-core machine: 7-20 ms for an empty call,
+25-45 ms more than an in-process read for a 300 kB C3D). A crash or a hang kills only the child.
 """
 from __future__ import annotations
 

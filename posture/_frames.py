@@ -171,7 +171,7 @@ def file_to_project(positions_m: np.ndarray, names: Sequence[str | None], segmen
             forward = _forward_from_walking(positions_m, up)
             how_forward = "from the walking direction"
         if forward is None:
-            forward, how_forward = _default_forward(up), "not detectable (no pelvis markers, no walking); kept the file's"
+            forward, how_forward = _default_forward(up), "kept (no ASIS/PSIS markers and no walking to detect it)"
     left = np.cross(up, forward)
     R = np.vstack([forward, left, up])
     if not np.array_equal(up, [0.0, 0.0, 1.0]):

@@ -84,8 +84,8 @@ def read_trc(path: Path) -> RawCapture:
         cells = line.split("\t") if "\t" in line else line.split()
         if len(cells) < need:
             raise CaptureError(
-                f"{where}: data row at line {lineno} has {max(len(cells) - 2, 0)} values but {n_markers} labels need "
-                f"{3 * n_markers}. The file is truncated or its labels row is wrong; export it again.")
+                f"{where}: data row at line {lineno} has {len(cells)} cells but Frame#, Time and {n_markers} labelled "
+                f"markers need {need}. The file is truncated or its labels row is wrong; export it again.")
         longest = max(longest, len(cells))
         frame_numbers.append(cells[0].strip())
         times.append(cells[1].strip())

@@ -17,9 +17,8 @@ import numpy as np
 from skeletons.errors import CaptureError, PostureError
 from skeletons.markers import match_markerset, model_output_labels, registry, strip_prefix
 
-from ._c3d import read_c3d_fields, write_c3d_file
-from ._c3d_guard import DEFAULT_TIMEOUT_S, run_guarded
-from ._c3d_header import check_c3d_header, read_points_direct
+from ._c3d import read_c3d, write_c3d_file
+from ._c3d_guard import DEFAULT_TIMEOUT_S
 from ._frames import describe_rotation, file_to_project
 from ._raw import RawCapture
 from ._trc import format_trc, is_trc_text, opensim_family, read_trc
@@ -75,48 +74,10 @@ def _format_of(path: Path) -> str:
     return fmt
 
 
-def _read_c3d(path: Path, timeout_s: float) -> RawCapture:
-    header = check_c3d_header(path)
-    status, fields = run_guarded(read_c3d_fields, str(path), where=path, timeout_s=timeout_s)
-    if status != "ok":
-        raise CaptureError(f"{path.name}: not a readable C3D file ({fields}). Check it is a C3D file and "
-                           "export it again from the capture software.")
-    positions = fields["positions"]
-    notes: list[str] = []
-    n_points = positions.shape[1]
-    labels = list(fields["labels"][:n_points])
-    if len(fields["labels"]) > n_points:
-        notes.append(f"POINT:LABELS has {len(fields['labels'])} entries but POINT:USED is {fields['n_used']}; "
-                     f"cut to {n_points}")
-    labels += [f"unnamed_{i + 1}" for i in range(len(labels), n_points)]
-    declared = header["last_frame"] - header["first_frame"] + 1
-    if 0 < positions.shape[0] < declared and declared < 65535:  # 16-bit header frame fields saturate
-        raise CaptureError(f"{path.name}: truncated: the header declares {declared} frames but the file holds "
-                           f"{positions.shape[0]}. Export it again from the capture software.")
-    residuals = fields["residuals"]
-    if header["analog_per_frame"] > 0 and fields["analog_channels"] == 0 and header["processor"] == "Intel":
-        # ezc3d skips analog values it has no ANALOG parameters for, and so reads the frames shifted
-        positions, residuals = read_points_direct(path, header)
-        positions = positions[:, :n_points]
-        residuals = residuals[:, :n_points]
-        notes.append(f"the header declares {header['analog_per_frame']} analog values per frame that the ANALOG "
-                     "group does not describe; points read directly from the data block")
-    positions = np.where((residuals < 0)[..., None], np.nan, positions)
-    y_screen = (fields["y_screen"] or "").strip().lower()
-    up_hint = y_screen if len(y_screen) == 2 and y_screen[0] in "+-" and y_screen[1] in "xyz" else None
-    return RawCapture(
-        format="c3d", labels=labels, positions=positions, rate_hz=fields["rate_hz"], units=fields["units"] or None,
-        vendor=fields["vendor"], up_hint=up_hint, up_hint_source="POINT:Y_SCREEN", first_frame=fields["first_frame"],
-        notes=notes, extras={"model_outputs": fields["model_outputs"], "analog_channels": fields["analog_channels"],
-                             "analog_rate_hz": fields["analog_rate_hz"], "storage": header["processor"]
-                             + (" float" if header["float"] else " int16")},
-    )
-
-
 def _read_raw(path: Path, timeout_s: float) -> RawCapture:
     fmt = _format_of(path)
     if fmt == "c3d":
-        return _read_c3d(path, timeout_s)
+        return read_c3d(path, timeout_s)
     if fmt == "trc":
         return read_trc(path)
     return read_wide_csv(path)
@@ -147,12 +108,12 @@ def _unique(labels: list[str], where: str) -> tuple[list[str], list[str]]:
     return out, notes
 
 
-def _canonical(labels: list[str], markerset: str | None) -> tuple[list[str], str, list[str], list[str]]:
+def _canonical(labels: list[str], markerset: str | None, where: str) -> tuple[list[str], str, list[str], list[str]]:
     """Rename known labels to canonical names; the set matched, the unmatched labels and notes."""
     try:
         name, matched, unmatched = match_markerset(labels, markerset)
     except PostureError as exc:
-        raise CaptureError(f"marker_set: {exc}") from None
+        raise CaptureError(f"{where}: {exc}") from None
     out, taken, notes = [], set(labels) - set(matched), []
     for label in labels:
         canon = matched.get(label)
@@ -213,7 +174,7 @@ def read_capture(path: str | os.PathLike, *, units: str | None = None, up_axis: 
     positions = positions[:, keep]
     original = [raw.labels[j] for j in keep]
     labels, dup_notes = _unique(original, where)
-    labels, markerset, unmatched, name_notes = _canonical(labels, marker_set)
+    labels, markerset, unmatched, name_notes = _canonical(labels, marker_set, where)
     notes += dup_notes + name_notes
     scale, units_used, unit_notes = resolve_units(raw.units, positions, where, units)
     if raw.units is None and units is None and positions.size:
@@ -231,6 +192,10 @@ def read_capture(path: str | os.PathLike, *, units: str | None = None, up_axis: 
         warnings.warn(f"{where}: {axis_notes[0]}.", CaptureWarning, stacklevel=2)
     notes += axis_notes
     positions = positions @ R.T
+    empty = [l for l, e in zip(labels, np.isnan(positions).any(axis=2).all(axis=0)) if e]
+    if empty:
+        notes.append(f"{len(empty)} of {len(labels)} markers have no samples ({', '.join(empty[:8])}"
+                     f"{', ...' if len(empty) > 8 else ''})")
     positions, filled = fill_gaps(positions, int(fill_gap_frames))
     if fill_gap_frames:
         notes.append(f"filled {int(filled.sum())} samples in gaps of at most {fill_gap_frames} frames (cubic spline)")
@@ -244,13 +209,20 @@ def read_capture(path: str | os.PathLike, *, units: str | None = None, up_axis: 
                    filled=filled, metadata=metadata, first_frame=max(int(raw.first_frame), 0))
 
 
-def write_trc(path: str | os.PathLike, capture: Capture) -> Path:
-    """Write ``capture`` as a TRC file (mm, project frame z up, empty cells where missing), atomically.
+#: project frame -> OpenSim's (x forward, y up, z right): file = project @ OPENSIM_AXES
+OPENSIM_AXES = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
-    Read it back with ``read_capture(path, up_axis="z")`` to keep the axes exactly.
+
+def write_trc(path: str | os.PathLike, capture: Capture, *, opensim_axes: bool = False) -> Path:
+    """Write ``capture`` as a TRC file (mm, empty cells where missing), atomically.
+
+    Axes are the project's (z up) unless ``opensim_axes``: then x forward, y up, z right, as
+    OpenSim models expect. Read a z-up file back with ``read_capture(path, up_axis="z")`` to keep
+    the axes exactly whatever the markers are (a body is recognised without it).
     """
     path = Path(path)
-    text = format_trc(path.name, capture.labels, capture.positions_m * 1000.0, capture.rate_hz,
+    positions = capture.positions_m @ OPENSIM_AXES if opensim_axes else capture.positions_m
+    text = format_trc(path.name, capture.labels, positions * 1000.0, capture.rate_hz,
                       first_frame=capture.first_frame + 1)
     return write_text(path, text)
 

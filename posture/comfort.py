@@ -120,10 +120,16 @@ def _from_literature(source: str) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=_RANGE_COLUMNS)
 
 
+def _cell(row: pd.Series, key: str, default: str) -> str:
+    """A text cell of a user table, ``default`` when the column or the value is missing."""
+    v = row.get(key)
+    return default if v is None or pd.isna(v) or not str(v).strip() else str(v).strip()
+
+
 def _from_user_csv(path: Path) -> pd.DataFrame:
     where = str(path)
     try:
-        t = pd.read_csv(path, comment=None)
+        t = pd.read_csv(path)
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise ComfortError(f"{where}: cannot read the comfort-range table ({exc}). "
                            "Give a CSV with columns angle, low_deg, high_deg.") from None
@@ -145,7 +151,7 @@ def _from_user_csv(path: Path) -> pd.DataFrame:
                                "(two numbers in degrees, low < high). Fix the row.")
         for n in _expand(name):
             rows.append({"angle": n, "low_deg": float(low), "high_deg": float(high),
-                         "source": str(r.get("source", path.name)), "evidence": str(r.get("evidence", "user"))})
+                         "source": _cell(r, "source", path.name), "evidence": _cell(r, "evidence", "user")})
     out = pd.DataFrame(rows, columns=_RANGE_COLUMNS)
     dup = out["angle"][out["angle"].duplicated()].tolist()
     if dup:

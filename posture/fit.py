@@ -44,6 +44,9 @@ ROBUST_SCALE_M = {"huber": 0.02, "cauchy": 0.03}
 REGISTRATION_FRAMES = 20
 #: an extra marker moving more than this (std, m) on its best segment is not used
 REGISTRATION_MAX_STD_M = 0.03
+#: weight of the distance to a segment's bone when choosing an extra marker's segment
+#: (m of motion per m of distance): breaks ties when nothing moves (static trials)
+AXIS_DISTANCE_WEIGHT = 0.05
 #: relative singular value below which a direction of the marker Jacobian is unobservable
 NULL_TOLERANCE = 1e-6
 #: a frame has converged when the last step moved no marker by more than this, m
@@ -118,6 +121,12 @@ def _positions_and_jacobian(model, data, q, ms: MarkerSet, with_jacobian: bool =
     return P, J
 
 
+def _solve_spd(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve A x = b for a symmetric positive (semi-)definite A (Cholesky, else least squares)."""
+    _, x, info = dposv(A, b)
+    return x if info == 0 else np.linalg.lstsq(A, b, rcond=None)[0]
+
+
 def _robust_weights(r: np.ndarray, loss: str | None) -> np.ndarray:
     if loss is None:
         return np.ones_like(r)
@@ -168,9 +177,15 @@ class _Solver:
             b = JwT @ E.reshape(-1) - prior * pin.difference(model, self.q0, q)
             d = A.diagonal().copy()
             A.flat[:: nv + 1] = d * (1.0 + lam) + prior + lam
-            c, dq, info = dposv(A, b)
-            if info != 0:  # not positive definite (no marker at all): least squares instead
-                dq = np.linalg.lstsq(A, b, rcond=None)[0]
+            dq = _solve_spd(A, b)
+            # joints at a limit that the step pushes further out are fixed for this step
+            # (active set), so the step and the convergence test see the feasible directions
+            blocked = ((q[7:] <= self.lo) & (dq[6:] < 0)) | ((q[7:] >= self.hi) & (dq[6:] > 0))
+            if blocked.any():
+                idx = 6 + np.flatnonzero(blocked)
+                A[idx, :], A[:, idx], b[idx] = 0.0, 0.0, 0.0
+                A[idx, idx] = 1.0
+                dq = _solve_spd(A, b)
             q = pin.integrate(model, q, dq)
             np.clip(q[7:], self.lo, self.hi, out=q[7:])
             lam *= decay
@@ -183,18 +198,58 @@ class _Solver:
         r = np.sqrt(((X - P) ** 2).sum(axis=1))
         return q, r, converged
 
+    def residuals(self, q: np.ndarray, X: np.ndarray, present: np.ndarray) -> np.ndarray:
+        """(M,) distance model-measured marker at ``q``, m; NaN where missing."""
+        P, _ = _positions_and_jacobian(self.model, self.data, q, self.ms, with_jacobian=False)
+        r = np.sqrt(((X - P) ** 2).sum(axis=1))
+        r[~present] = np.nan
+        return r
+
+    def levenberg_marquardt(self, q: np.ndarray, X: np.ndarray, present: np.ndarray, *, max_iter: int = 200):
+        """Fit one frame far from the answer: steps accepted only when the cost falls (slower, safe)."""
+        r = self.residuals(q, X, present)
+        cost, lam = np.nanmean(r**2), 1e-2
+        for _ in range(max_iter):
+            trial, _, _ = self.solve(q, X, present, damping=lam, max_iter=1)
+            r_trial = self.residuals(trial, X, present)
+            c_trial = np.nanmean(r_trial**2)
+            if c_trial < cost:
+                converged = cost - c_trial < 1e-10
+                q, r, cost, lam = trial, r_trial, c_trial, max(lam / 3.0, 1e-7)
+                if converged:
+                    return q, r, True
+            else:
+                lam *= 10.0
+                if lam > 1e8:
+                    break
+        return q, r, False
+
     def initial(self, X: np.ndarray, present: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-        """First frame: from the neutral seated and the standing posture, pelvis placed on the markers."""
+        """First frame: from the neutral seated and the standing posture, each first placed rigidly
+        on the markers (pelvis markers if 3 are present, else all), then fitted."""
         best = None
         standing = pin.neutral(self.model)
+        pelvis = present & (self.ms.joint == 1)
+        subset = pelvis if pelvis.sum() >= 3 else present
         for start in (self.q0.copy(), standing):
             P, _ = _positions_and_jacobian(self.model, self.data, start, self.ms, with_jacobian=False)
-            start[:3] += np.nanmean(X[present] - P[present], axis=0)
-            q, r, ok = self.solve(start, X, present, damping=1e-1, max_iter=150, decay=0.7)
+            R, t = _rigid_fit(P[subset], X[subset])
+            M = pin.SE3(R, t) * pin.XYZQUATToSE3(start[:7])
+            start[:7] = pin.SE3ToXYZQUAT(M)
+            q, r, ok = self.levenberg_marquardt(start, X, present)
             cost = np.nanmean(r**2)
             if best is None or cost < best[0]:
                 best = (cost, q, r, ok)
         return best[1], best[2], best[3]
+
+
+def _rigid_fit(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation R and translation t minimising |R a + t - b| over point pairs (Kabsch)."""
+    ca, cb = A.mean(axis=0), B.mean(axis=0)
+    U, _, Vt = np.linalg.svd((A - ca).T @ (B - cb))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
+    R = Vt.T @ D @ U.T
+    return R, cb - R @ ca
 
 
 def _null_space(skeleton: Skeleton, ms: MarkerSet, q: np.ndarray, present: np.ndarray) -> np.ndarray:
@@ -300,6 +355,27 @@ def registry_segments(labels) -> dict[str, str]:
     return out
 
 
+def _bones(skeleton: Skeleton) -> list[np.ndarray]:
+    """Per segment, (K, 3) points in its joint frame: the origin and its joint-centre frames."""
+    model, seg_joint = skeleton.model, segment_joints(skeleton)
+    pts: dict[int, list[np.ndarray]] = {seg_joint[s]: [np.zeros(3)] for s in SEGMENTS}
+    for fid in skeleton.joint_centre_frames.values():
+        frame = model.frames[fid]
+        pts.setdefault(int(frame.parentJoint), [np.zeros(3)]).append(np.array(frame.placement.translation))
+    return [np.array(pts[seg_joint[s]]) for s in SEGMENTS]
+
+
+def _axis_distance(bones: list[np.ndarray], local: np.ndarray) -> np.ndarray:
+    """(S,) distance of a point (given per segment frame, (S, 3)) to the segment's bone lines, m."""
+    out = np.empty(len(bones))
+    for s, pts in enumerate(bones):
+        p, a, b = local[s], pts[:1], pts
+        ab = b - a
+        u = np.clip(((p - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-12), 0.0, 1.0)
+        out[s] = np.linalg.norm(a + u[:, None] * ab - p, axis=1).min()
+    return out
+
+
 def register_markers(skeleton: Skeleton, q: np.ndarray, X: np.ndarray, labels, segments: Mapping[str, str]):
     """Constant offsets of extra markers on their segment from fitted frames.
 
@@ -314,6 +390,7 @@ def register_markers(skeleton: Skeleton, q: np.ndarray, X: np.ndarray, labels, s
         pin.forwardKinematics(model, data, qf)
         for s, seg in enumerate(SEGMENTS):
             R[f, s], t[f, s] = data.oMi[seg_joint[seg]].rotation, data.oMi[seg_joint[seg]].translation
+    bones = _bones(skeleton)
     # local[f, s, e] = R^T (x - t)
     local = np.einsum("fsji,fsej->fsei", R, X[:, None, :, :] - t[:, :, None, :])
     out = {}
@@ -325,8 +402,8 @@ def register_markers(skeleton: Skeleton, q: np.ndarray, X: np.ndarray, labels, s
         std = np.sqrt(np.nanvar(loc, axis=0).sum(axis=1))
         if label in segments:
             s = SEGMENTS.index(segments[label])
-        else:
-            s = int(np.argmin(std))
+        else:  # the segment it moves with, the nearest bone breaking ties (a static trial)
+            s = int(np.argmin(std + AXIS_DISTANCE_WEIGHT * _axis_distance(bones, np.median(loc, axis=0))))
         if std[s] <= REGISTRATION_MAX_STD_M:
             out[label] = (SEGMENTS[s], np.median(loc[:, s], axis=0), float(std[s]))
     return out

@@ -6,7 +6,8 @@ Task constraints (each with its tolerance; an error above it is reported as *unm
 constraint            residual                                                     tolerance
 ====================  ===========================================================  =========
 hand_{s}_on_rim       3rd-metacarpal head (``mcp_s``) - rim point at 9 / 3 o'clock  1 cm
-heel_{s}_on_floor     heel frame - (heel point + sole thickness x support normal)  1 cm
+heel_{s}_on_floor     ``heel_s`` frame - (heel point + its height above the sole    1 cm
+                      along the support normal)
 ball_{s}_on_pedal     ball of foot (``mtp_s``) to the pedal / footrest plane, and   1 cm
                       its lateral offset from the heel point
 pelvis_on_seat        mid hip joint centre - H-point travel line at fraction s      1 cm
@@ -16,15 +17,18 @@ back_on_seat_back     trunk inclination (``posture.angles``) - A40              
 
 Among the postures meeting them, the one of least discomfort: a prioritised Gauss-Newton
 search over the skeleton's ``q`` (Lie-group steps with ``pin.integrate``) and the seat-track
-fraction ``s`` - each step meets the task first (damped least squares) and lowers the
-discomfort in the task's null space (``_prioritised_step``); a step is kept when it lowers
+fraction ``s`` - each step meets the task levels in priority order (``LEVELS``: seat and
+backrest, then feet, then hands and eyes; damped least squares, each in the null space of the
+ones before) and lowers the discomfort in what freedom is left (``_prioritised_step``); a step
+is kept when it lowers
 
-    sum (W * e_i / tol_i)^2  +  sum_j discomfort_score_j  +  (w_prior * (q - q_neutral))^2
+    sum (W * p_i * e_i / tol_i)^2  +  sum_j discomfort_score_j  +  (w_prior * (q - q_neutral))^2
 
-where ``e_i`` are the task residuals (Jacobians from Pinocchio frame Jacobians), the
-discomfort scores are those of ``posture.comfort`` (each written as a squared residual, its
-Jacobian by finite differences of ``posture.angles.joint_angles``, one vectorised call), and the weak prior holds the
-degrees of freedom no task or comfort range involves (forearm pronation, neck rotation, ...).
+where ``e_i`` are the task residuals (Jacobians from Pinocchio frame Jacobians), ``p_i`` their
+``PRIORITY``, the discomfort scores those of ``posture.comfort`` (each written as a squared
+residual, its Jacobian by finite differences of ``posture.angles.joint_angles`` in one
+vectorised call), and the weak prior holds the degrees of freedom no task or comfort range
+involves (forearm pronation, neck rotation, ...).
 Joint limits of the model and the ends of the seat travel bound the search. A subject who
 cannot reach is a result whose ``unmet`` lists the constraints and by how much.
 
@@ -35,7 +39,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
@@ -54,10 +58,15 @@ from .package import Package
 from .torques import joint_torques
 from .types import Motion
 
-__all__ = ["Prediction", "predict_posture", "static_loads", "write_prediction", "TOLERANCES", "CONSTRAINT_COLUMNS"]
+__all__ = ["Prediction", "predict_posture", "static_loads", "write_prediction", "TOLERANCES", "LEVELS", "PRIORITY", "CONSTRAINT_COLUMNS"]
 
 #: tolerance of each constraint kind, in its unit (m or deg)
 TOLERANCES = {"hand": 0.01, "heel": 0.01, "ball": 0.01, "pelvis": 0.01, "eyes": 2.0, "back": 2.0}
+#: constraint kinds by priority: sitting on the seat with the back on the backrest comes first,
+#: then the feet, then hands and eyes (a short driver sits on the seat and stretches for the pedal)
+LEVELS = (("pelvis", "back"), ("heel", "ball"), ("hand", "eyes"))
+#: weight of each kind in the cost that decides whether a step is kept, same order
+PRIORITY = {"pelvis": 10.0, "back": 10.0, "heel": 3.0, "ball": 3.0, "hand": 1.0, "eyes": 1.0}
 #: columns of the constraint table
 CONSTRAINT_COLUMNS = ("constraint", "error", "unit", "tolerance", "met")
 _W_TASK = 30.0
@@ -100,7 +109,6 @@ class Prediction:
     comfort_summary: Mapping
     constraints: pd.DataFrame
     iterations: int = 0
-    notes: tuple[str, ...] = field(default=())
 
     @property
     def unmet(self) -> tuple[str, ...]:
@@ -127,11 +135,11 @@ class _Task:
     """Task residuals and their Jacobians (rows over [v (nv), s]) for one skeleton and package."""
 
     def __init__(self, skeleton: Skeleton, package: Package):
-        self.sk, self.pkg = skeleton, package
+        self.pkg = package
         self.model = skeleton.model
         self.data = self.model.createData()
         jc = skeleton.joint_centre_frames
-        self.fid = {k: jc[k] for k in ("mid_hip", "c7")}
+        self.fid = {"mid_hip": jc["mid_hip"]}
         for s in SIDES:
             self.fid.update({f"mcp_{s}": jc[f"mcp_{s}"], f"heel_{s}": jc[f"heel_{s}"], f"mtp_{s}": jc[f"mtp_{s}"]})
         self.head = self.model.getFrameId("head")
@@ -148,7 +156,6 @@ class _Task:
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         p = {k: data.oMf[f].translation.copy() for k, f in self.fid.items()}
-        nv = model.nv
         zero_s = np.zeros((3, 1))
         out = []
         for side in SIDES:
@@ -177,9 +184,8 @@ class _Task:
 
 
 def _in_tolerance_units(kind: str, r: np.ndarray) -> np.ndarray:
-    """Residual divided by its tolerance (angles are radians in ``r``)."""
-    tol = TOLERANCES[kind]
-    return (np.degrees(r) if kind in ("eyes", "back") else r) / tol
+    """Residual divided by its tolerance, times its priority (angles are radians in ``r``)."""
+    return PRIORITY[kind] * (np.degrees(r) if kind in ("eyes", "back") else r) / TOLERANCES[kind]
 
 
 def _angles(skeleton: Skeleton, q: np.ndarray) -> np.ndarray:
@@ -197,22 +203,26 @@ def _comfort_residuals(values_deg: np.ndarray, low: np.ndarray, high: np.ndarray
     return np.nan_to_num(r, nan=0.0)
 
 
-def _prioritised_step(j_task: np.ndarray, e_task: np.ndarray, j_sec: np.ndarray, r_sec: np.ndarray,
+def _prioritised_step(levels: list[tuple[np.ndarray, np.ndarray]], j_sec: np.ndarray, r_sec: np.ndarray,
                       lam: float) -> np.ndarray:
-    """Gauss-Newton step: the task first (damped least squares), comfort in its null space.
+    """Gauss-Newton step over task levels in priority order, then comfort in what is left.
 
-    ``dx = dx_task + P z``, ``dx_task = -J+ e``, ``P = I - J+ J`` (damped pseudo-inverse),
-    ``z`` minimising ``|j_sec (dx_task + P z) + r_sec|^2 + lam |z|^2``. Damping keeps the step
-    finite where the task cannot be met (the short driver).
+    Each level ``(J, e)`` is solved by damped least squares in the null space ``P`` of the
+    levels before it (``dx += (J P)+ (-e - J dx)``, ``P -= (J P)+ (J P)``); the comfort
+    residuals ``r_sec`` are lowered in the last null space. Damping keeps the step finite
+    where a level cannot be met (the short driver) and lets it fail without dragging the
+    levels above it.
     """
-    n = j_task.shape[1]
-    jjt = j_task @ j_task.T + lam * np.eye(len(e_task))
-    pinv = j_task.T @ np.linalg.solve(jjt, np.eye(len(e_task)))
-    dx_task = -pinv @ e_task
-    P = np.eye(n) - pinv @ j_task
+    n = j_sec.shape[1]
+    dx, P = np.zeros(n), np.eye(n)
+    for J, e in levels:
+        JP = J @ P
+        pinv = JP.T @ np.linalg.inv(JP @ JP.T + lam * np.eye(len(e)))
+        dx = dx + pinv @ (-e - J @ dx)
+        P = P - pinv @ JP
     A = j_sec @ P
-    z = np.linalg.solve(A.T @ A + lam * np.eye(n), -A.T @ (j_sec @ dx_task + r_sec))
-    return dx_task + P @ z
+    z = np.linalg.solve(A.T @ A + lam * np.eye(n), -A.T @ (j_sec @ dx + r_sec))
+    return dx + P @ z
 
 
 def _initial_q(skeleton: Skeleton, package: Package) -> np.ndarray:
@@ -257,7 +267,7 @@ def predict_posture(subject: Subject | Skeleton, package: Package, *, source: st
         items, _ = task.evaluate(q, s)
         angles = _angles(skeleton, q)[0]
         r = np.concatenate([*(_W_TASK * _in_tolerance_units(k, r) for _, k, r, _ in items),
-                            [_W_TASK * (angles[i_trunk] - a40) / TOLERANCES["back"]],
+                            [_W_TASK * PRIORITY["back"] * (angles[i_trunk] - a40) / TOLERANCES["back"]],
                             _comfort_residuals(angles, low, high), _W_PRIOR * (q[7:] - q_ref[7:])])
         j_frames = np.vstack([_W_TASK * _in_tolerance_units(k, J) for _, k, _, J in items])
         return r, j_frames, angles
@@ -266,7 +276,7 @@ def predict_posture(subject: Subject | Skeleton, package: Package, *, source: st
         """Jacobian rows of [back, comfort] by finite differences over v (the s column is zero)."""
         shifted = _angles(skeleton, np.array([pin.integrate(model, q, _FD_STEP * e) for e in np.eye(nv)]))
         j = np.zeros((1 + len(low), nv + 1))
-        j[0, :nv] = _W_TASK * (shifted[:, i_trunk] - angles[i_trunk]) / TOLERANCES["back"] / _FD_STEP
+        j[0, :nv] = _W_TASK * PRIORITY["back"] * (shifted[:, i_trunk] - angles[i_trunk]) / TOLERANCES["back"] / _FD_STEP
         j[1:, :nv] = ((_comfort_residuals(shifted, low, high) - _comfort_residuals(angles, low, high)) / _FD_STEP).T
         return j
 
@@ -275,13 +285,19 @@ def predict_posture(subject: Subject | Skeleton, package: Package, *, source: st
     q, s, lam = _initial_q(skeleton, package), 0.5, 1e-3
     r, j_frames, angles = residuals(q, s)
     n_task = len(j_frames) + 1
+    kinds = np.array([k for _, k, res, _ in task.evaluate(q, s)[0] for _ in res] + ["back"])
+    level_rows = [np.isin(kinds, level) for level in LEVELS]
     cost = float(r @ r)
     it = 0
     for it in range(1, max_iterations + 1):
         j_angles = angle_rows(q, angles)
-        j_task = np.vstack([j_frames, j_angles[:1]])
-        step = _prioritised_step(j_task / _W_TASK, r[:n_task] / _W_TASK, np.vstack([j_angles[1:], j_prior]),
-                                 r[n_task:], lam)
+        j_task = np.vstack([j_frames, j_angles[:1]]) / _W_TASK
+        e_task = r[:n_task] / _W_TASK
+        j_sec = np.vstack([j_angles[1:], j_prior])
+        step = _prioritised_step([(j_task[m], e_task[m]) for m in level_rows], j_sec, r[n_task:], lam)
+        if not 0.0 <= s + step[nv] <= 1.0 and s in (0.0, 1.0):  # at an end of the seat travel: s is held
+            j_task[:, nv] = 0.0
+            step = _prioritised_step([(j_task[m], e_task[m]) for m in level_rows], j_sec, r[n_task:], lam)
         q_new = _clip(model, pin.integrate(model, q, step[:nv]))
         s_new = float(np.clip(s + step[nv], 0.0, 1.0))
         r_new, j_new, a_new = residuals(q_new, s_new)

@@ -122,16 +122,16 @@ def _fit_scale(skeleton: Skeleton, known: list[str], target: np.ndarray) -> np.n
         support = set(model.supports[int(model.frames[skeleton.marker_frames[label]].parentJoint)])
         seen |= {_kind(seg) for seg, jid in seg_joint.items() if jid in support}
     free = np.array([k in seen for k in SCALE_KINDS])
-    state = {"q": None}
+    state = {"q": None, "held": None}
 
     def residuals(x: np.ndarray) -> np.ndarray:
         factors = np.ones(len(SCALE_KINDS))
         factors[free] = x
         sk = build_from_tables(subject, table, landmarks, scale=_scale_dict(factors))
         ms = marker_set(sk, skeleton_placements(sk, known))
-        q, r, _, _ = fit_frames(sk, ms, target, max_iter=40, q_start=state["q"])
-        if state["q"] is None:
-            state["q"] = q[0]
+        q, r, _, held = fit_frames(sk, ms, target, max_iter=40, q_start=state["q"], held=state["held"])
+        if state["q"] is None:  # later evaluations start from the first pose, same held coordinates
+            state["q"], state["held"] = q[0], held
         return np.nan_to_num(r[0], nan=0.0)
 
     lo, hi = SCALE_RANGE

@@ -10,6 +10,8 @@ No public capture of seated drivers exists, so the project makes its own:
 3. **Natural motion** about it: breathing (thorax and lumbar flexion, 0.2-0.3 Hz), steering
    (the wheel turns a few degrees at 0.1-0.2 Hz; both hands follow the rim by a per-frame
    Gauss-Newton on the arm joints), pedal (right ankle flexion, 0.3-0.5 Hz), head sway.
+   Amplitude and frequency of each are drawn per subject from ranges chosen for this project
+   (plausible, not measured); the values drawn are in the effects file.
 4. **Markers** of the canonical set on the skeleton (every landmark frame; virtual points
    such as hip joint centres are left out), then
    - *soft-tissue artefact* that moves with the nearby joint: marker offset
@@ -101,10 +103,6 @@ def cohort_subjects(n: int, *, seed: int = 0) -> pd.DataFrame:
          for k, (sex, st, m, role) in enumerate(rows)])
 
 
-def _v_index(model: pin.Model, q_index: int) -> int:
-    return q_index - 1  # every joint after the free flyer is revolute: idx_v = idx_q - 1
-
-
 def _wheel_basis(package: Package) -> tuple[np.ndarray, np.ndarray]:
     """In-plane unit vectors of the rim: y (left) and u (up, leaning forward by A18)."""
     a = math.radians(package.wheel_angle_deg)
@@ -145,7 +143,8 @@ def _follow_rim(sk: Skeleton, pkg: Package, q: np.ndarray, steer_rad: np.ndarray
     data = model.createData()
     ey, eu = _wheel_basis(pkg)
     r = 0.5 * pkg.wheel_diameter_m
-    arm_v = [_v_index(model, i) for s in SIDES for j in ("shoulder", "elbow", "wrist") for i in sk.joints[f"{j}_{s}"]]
+    arm_q = [i for s in SIDES for j in ("shoulder", "elbow", "wrist") for i in sk.joints[f"{j}_{s}"]]
+    arm_v = [i - 1 for i in arm_q]  # every joint after the free flyer is revolute: idx_v = idx_q - 1
     mcp = {s: sk.joint_centre_frames[f"mcp_{s}"] for s in SIDES}
     # offset of each hand from its rim point in the predicted posture (kept while steering)
     pin.framesForwardKinematics(model, data, q[0])
@@ -155,14 +154,14 @@ def _follow_rim(sk: Skeleton, pkg: Package, q: np.ndarray, steer_rad: np.ndarray
         target = {"l": pkg.wheel_centre_m + r * (math.cos(th) * ey - math.sin(th) * eu) + offset["l"],
                   "r": pkg.wheel_centre_m + r * (-math.cos(th) * ey + math.sin(th) * eu) + offset["r"]}
         qk = q[k].copy()
-        qk[[i + 1 for i in arm_v]] = prev[[i + 1 for i in arm_v]]
+        qk[arm_q] = prev[arm_q]
         for _ in range(iterations):
             pin.computeJointJacobians(model, data, qk)
             pin.updateFramePlacements(model, data)
             e = np.concatenate([data.oMf[mcp[s]].translation - target[s] for s in SIDES])
             J = np.vstack([pin.getFrameJacobian(model, data, mcp[s], pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3] for s in SIDES])[:, arm_v]
             dv = -J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), e)
-            qk[[i + 1 for i in arm_v]] += dv
+            qk[arm_q] += dv
         q[k] = qk
         prev = qk
 

@@ -72,11 +72,13 @@ def heading(model: pin.Model, q: np.ndarray) -> np.ndarray:
 
 
 def read_grf(grf: str | os.PathLike | pd.DataFrame, *, rotation: np.ndarray | None = None) -> tuple[np.ndarray, list[dict[str, np.ndarray]]]:
-    """Force plates of a GRF table (OpenSim ``*_grf.mot``): time and, per plate, lab-frame arrays.
+    """Force plates of a GRF table (OpenSim ``*_grf.mot``) or of a C3D: time and, per plate, lab-frame arrays.
 
     Columns ``<p>vx, <p>vy, <p>vz`` (force, N), ``<p>px..`` (centre of pressure, m) and, when
-    present, ``<p>mx..`` or ``<p'>torque_x..`` (free moment, N.m). ``rotation`` maps the file's
-    axes to the lab (default ``OPENSIM_TO_LAB``, the y-up OpenSim ground).
+    present, ``<p>mx..`` or ``<p'>torque_x..`` (free moment, N.m). A ``.c3d`` path gives its force
+    platforms (ezc3d: force on the body, centre of pressure, free moment; time 0 at the first
+    frame). ``rotation`` maps the file's axes to the lab (default ``OPENSIM_TO_LAB`` for a .mot,
+    the y-up OpenSim ground; identity for a C3D).
 
     Returns
     -------
@@ -84,6 +86,13 @@ def read_grf(grf: str | os.PathLike | pd.DataFrame, *, rotation: np.ndarray | No
     """
     from .mot import read_mot
 
+    if not isinstance(grf, pd.DataFrame) and Path(grf).suffix.lower() == ".c3d":
+        time, plates = _read_c3d_plates(Path(grf))
+        R = np.eye(3) if rotation is None else np.asarray(rotation, float)
+        for p in plates:
+            for k in ("force", "point", "moment"):
+                p[k] = p[k] @ R.T
+        return time, plates
     table = grf if isinstance(grf, pd.DataFrame) else read_mot(grf)
     where = getattr(table, "attrs", {}).get("source", "GRF table") if isinstance(grf, pd.DataFrame) else Path(grf).name
     R = OPENSIM_TO_LAB if rotation is None else np.asarray(rotation, float)
@@ -114,6 +123,35 @@ def read_grf(grf: str | os.PathLike | pd.DataFrame, *, rotation: np.ndarray | No
         p["force"][~np.isfinite(p["force"]).all(axis=1)] = 0.0
         p["moment"][~np.isfinite(p["moment"]).all(axis=1)] = 0.0
     return table["time"].to_numpy(float), plates
+
+
+def _read_c3d_plates(path: Path) -> tuple[np.ndarray, list[dict[str, np.ndarray]]]:
+    """Force platforms of a C3D (ezc3d: force on the body, centre of pressure, free moment), file axes."""
+    import ezc3d
+
+    try:
+        c3d = ezc3d.c3d(str(path), extract_forceplat_data=True)
+    except Exception as exc:  # ezc3d raises bare RuntimeError/IOError for bad files
+        raise CaptureError(f"{path.name}: force platforms cannot be read ({exc}). Export the forces as an "
+                           "OpenSim GRF .mot and pass that.") from None
+    platforms = c3d["data"].get("platform", [])
+    rate = float(c3d["header"]["analogs"]["frame_rate"])
+    if not platforms or rate <= 0 or platforms[0]["force"].shape[1] == 0:
+        raise CaptureError(f"{path.name}: the C3D has no force platform data. Pass a GRF .mot or leave --grf out "
+                           "to estimate the support.")
+    to_m = {"mm": 1e-3, "m": 1.0}
+    plates = []
+    for i, p in enumerate(platforms, start=1):
+        pos = to_m.get(str(p["unit_position"]).strip(), 1e-3)
+        mom = 1e-3 if str(p["unit_moment"]).strip().lower() == "nmm" else 1.0
+        plates.append({"name": f"platform_{i}", "force": np.asarray(p["force"], float).T,
+                       "point": np.asarray(p["center_of_pressure"], float).T * pos,
+                       "moment": np.asarray(p["Tz"], float).T * mom})
+    for p in plates:
+        for k in ("force", "point", "moment"):
+            p[k][~np.isfinite(p[k]).all(axis=1)] = 0.0
+    n = plates[0]["force"].shape[0]
+    return np.arange(n) / rate, plates
 
 
 def plates_at(time_grf: np.ndarray, plates: list[dict], time_s: np.ndarray) -> list[dict]:

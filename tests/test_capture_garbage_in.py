@@ -29,7 +29,8 @@ def _truncated(src, tmp_path, fraction):
     (PIG, 0.5, r"truncated: the header declares 315 frames but the file holds \d+\. Export it again"),
     (EB015, 0.3, r"truncated: the header declares 450 frames"),
     (EB015, 0.001, r"not a C3D file|truncated"),
-    (STS1, 0.5, r"data row at line \d+ has \d+ values but 51 labels need 153\. The file is truncated"),
+    (STS1, 0.5, r"data row at line \d+ has \d+ cells but Frame#, Time and 51 labelled markers need 155\. "
+                r"The file is truncated"),
     (STS1, 0.0005, r"TRC header is incomplete|truncated"),
     (GAIT_TRC, 0.7, r"truncated"),
 ])
@@ -106,7 +107,7 @@ def test_num_markers_disagreeing_with_labels_is_read_and_noted(tmp_path):
 
 def test_rows_too_short_for_the_labels_is_an_error(tmp_path):
     rows = [[1, 0.0, 10, 20, 1000, 30, 40, 1100], [2, 0.01, 11, 21, 1001]]
-    with pytest.raises(CaptureError, match=r"x\.trc: data row at line 8 has 3 values but 2 labels need 6"):
+    with pytest.raises(CaptureError, match=r"x\.trc: data row at line 8 has 5 cells but Frame#, Time and 2 labelled markers need 8"):
         read_capture(_trc(tmp_path, 2, ["LASI", "RASI"], rows))
 
 

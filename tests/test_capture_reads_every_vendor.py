@@ -133,3 +133,13 @@ def test_shared_mocap_reads_with_declared_counts(shared_mocap):
             _, frames, rate, markers, declared, _, _ = EXPECTED[rel]
             assert (c.n_frames, c.n_markers, c.n_markers + len(c.metadata["dropped"])) == (frames, markers, declared), rel
             assert c.rate_hz == pytest.approx(rate, abs=1e-3), rel
+
+
+def test_undeclared_analog_values_do_not_shift_the_frames():
+    """BTS standing.C3D: the header puts 6 analog values in each frame but no ANALOG rate; ezc3d then
+    reads the frames shifted. Read directly, the standing subject's markers stay still (< 5 mm sd)."""
+    c = _read_quietly(MOCAP / f"{BTK}/C3DSamples/c3d.org/sample28/standing.C3D")
+    assert any("points read directly from the data block" in n for n in c.notes)
+    for name in ("RASI", "LASI", "SACR", "RHEE", "LKNE"):
+        assert np.nanstd(c.marker(name), axis=0).max() < 5e-3, name
+    assert c.marker("RASI")[0, 2] == pytest.approx(0.927, abs=1e-3)  # ASIS 0.93 m above the floor

@@ -56,3 +56,14 @@ def test_real_capture_round_trips_through_both_formats(tmp_path):
         assert back.metadata["axis_conversion"] == "x=+x_file, y=+y_file, z=+z_file"  # found z-up from the body
         _assert_same(back, c, atol)
         assert back.metadata["markerset"] == "pig"  # canonical names written: they match Plug-in Gait
+
+
+def test_trc_in_opensim_axes_is_y_up_and_reads_back(tmp_path):
+    c = read_capture(STS1)
+    path = write_trc(tmp_path / "osim.trc", c, opensim_axes=True)
+    back = read_capture(path)
+    assert back.metadata["up_axis"] == "+y" and back.metadata["axis_conversion"] == "x=+x_file, y=-z_file, z=+y_file"
+    _assert_same(back, c, 1e-9)
+    original = STS1.read_text().splitlines()[6].split("\t")[2:5]   # AddBiomechanics writes OpenSim axes too
+    written = path.read_text().splitlines()[6].split("\t")[2:5]
+    np.testing.assert_allclose([float(v) for v in written], [1000 * float(v) for v in original], atol=1e-6)

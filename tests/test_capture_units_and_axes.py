@@ -70,7 +70,8 @@ def test_user_overrides_units_and_up_axis():
 
 
 @pytest.mark.parametrize("bad, message", [({"units": "furlong"}, r"units 'furlong' is unknown.*units='mm'"),
-                                          ({"up_axis": "w"}, r"up axis 'w' is not one of x, y, z")])
+                                          ({"up_axis": "w"}, r"up axis 'w' is not one of x, y, z"),
+                                          ({"marker_set": "vicon"}, r"walk1\.trc: marker set 'vicon' is unknown")])
 def test_bad_overrides_name_the_fix(bad, message):
     with pytest.raises(CaptureError, match=message):
         read_capture(WALK, **bad)

@@ -3,6 +3,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from posture.angle_names import ANGLE_NAMES
 from posture.comfort import (
@@ -130,3 +132,21 @@ def test_joint_load_and_l5s1_limit():
     assert s["joint_load"]["torque_l5s1_nm"]["relative_to_weight_stature"] == pytest.approx(200 / (75 * 9.81 * 1.75))
     assert s["l5s1"]["above_action_limit"] is True
     assert s["discomfort_index"] is None
+
+
+@settings(max_examples=200, deadline=None)
+@given(low=st.floats(-90, 170), width=st.floats(1, 90), a=st.floats(-200, 400), b=st.floats(-200, 400))
+def test_score_is_bounded_and_grows_away_from_the_middle(low, width, a, b):
+    high = low + width
+    mid = 0.5 * (low + high)
+    sa, sb = discomfort_score(a, low, high), discomfort_score(b, low, high)
+    assert 0.0 <= sa < 1.0 or sa == pytest.approx(1.0)
+    if abs(a - mid) < abs(b - mid):
+        assert sa <= sb + 1e-12
+
+
+def test_user_table_without_source_column_names_the_file(tmp_path):
+    p = tmp_path / "lab.csv"
+    p.write_text("angle,low_deg,high_deg,evidence\nknee,100,120,\n")
+    r = load_ranges(p).set_index("angle")
+    assert r.loc["knee_l", "source"] == "lab.csv" and r.loc["knee_l", "evidence"] == "user"

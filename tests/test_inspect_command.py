@@ -1,13 +1,15 @@
-"""``posture inspect``: one row per file, --json objects with the agreed keys, bad files keep their row."""
+"""``posture inspect``: one row per file, --json objects with the agreed keys, bad files keep their row.
+
+Run in-process through ``posture.cli.main`` (the subprocess route is tested in test_capture_garbage_in.py)."""
 import json
 import shutil
-import subprocess
-import sys
+from types import SimpleNamespace
 
 import pytest
 
 from conftest import MOCAP, STS1
 from posture.capture import inspect_file
+from posture.cli import main
 
 TRC_DIR = MOCAP / "BTKData/Input/TRCSamples"
 MIPS = MOCAP / "BTKData/Input/C3DSamples/c3d.org/sample01/Eb015si.c3d"
@@ -15,9 +17,13 @@ KEYS = {"file", "format", "vendor", "rate_hz", "frames", "markers", "units", "up
         "markerset", "unmatched", "error"}
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "posture", "inspect", *map(str, args)],
-                          capture_output=True, text=True, timeout=120)
+@pytest.fixture
+def cli(capsys):
+    def run(*args):
+        code = main(["inspect", *map(str, args)])
+        out = capsys.readouterr()
+        return SimpleNamespace(returncode=code, stdout=out.out, stderr=out.err)
+    return run
 
 
 def test_inspect_file_row_for_a_good_and_a_bad_file():
@@ -30,12 +36,12 @@ def test_inspect_file_row_for_a_good_and_a_bad_file():
     assert bad["error"].startswith("Eb015si.c3d: SGI/MIPS") and bad["frames"] is None and bad["format"] == "c3d"
 
 
-def test_json_over_a_folder(tmp_path):
+def test_json_over_a_folder(tmp_path, cli):
     folder = tmp_path / "trials"
     shutil.copytree(TRC_DIR, folder)
     (folder / "notes.txt").write_text("not a capture")      # not walked
     (folder / "empty.csv").touch()                            # walked, fails
-    r = _cli(folder, "--json")
+    r = cli(folder, "--json")
     assert r.returncode == 2
     rows = json.loads(r.stdout)
     names = [row["file"].rsplit("/", 1)[-1] for row in rows]
@@ -51,8 +57,8 @@ def test_json_over_a_folder(tmp_path):
     assert r.stderr.strip().splitlines() == [f"posture: {by_name['empty.csv']['error']}"]
 
 
-def test_table_has_one_row_per_file_and_exit_0_when_all_read():
-    r = _cli(STS1, TRC_DIR / "Anto.trc")
+def test_table_has_one_row_per_file_and_exit_0_when_all_read(cli):
+    r = cli(STS1, TRC_DIR / "Anto.trc")
     assert r.returncode == 0 and r.stderr == ""
     lines = r.stdout.strip().splitlines()
     assert len(lines) == 3 and lines[0].split()[:4] == ["file", "format", "vendor", "rate_hz"]
@@ -60,6 +66,17 @@ def test_table_has_one_row_per_file_and_exit_0_when_all_read():
     assert "isb" in lines[2] and "10: R.Poignee" in lines[2]
 
 
-def test_no_capture_files_found(tmp_path):
-    r = _cli(tmp_path)
+def test_no_capture_files_found(tmp_path, cli):
+    r = cli(tmp_path)
     assert r.returncode == 2 and r.stderr.startswith("posture: no .c3d, .trc or .csv files found")
+
+
+def test_a_glob_lists_each_capture_once_and_skips_other_files(tmp_path, cli):
+    """``posture inspect dir/**/*`` names folders, captures and readme files, some twice."""
+    (tmp_path / "sub").mkdir()
+    shutil.copy(TRC_DIR / "Anto.trc", tmp_path / "sub" / "Anto.trc")
+    (tmp_path / "sub" / "readme.txt").write_text("about the data")
+    r = cli(tmp_path, tmp_path / "sub", tmp_path / "sub" / "Anto.trc", tmp_path / "sub" / "readme.txt", "--json")
+    assert r.returncode == 0
+    assert [row["file"].rsplit("/", 1)[-1] for row in json.loads(r.stdout)] == ["Anto.trc"]
+    assert r.stderr == "posture: skipped 1 files that are not .c3d, .trc or .csv (readme.txt).\n"

@@ -125,3 +125,11 @@ def test_errors_name_the_problem():
         iso2631.evaluate(np.ones(10), -1)
     with pytest.raises(VibrationError, match="a_v = -1"):
         iso2631.comfort_label(-1)
+
+
+def test_several_axes_are_weighted_column_by_column():
+    rng = np.random.default_rng(1)
+    x = rng.standard_normal((2000, 3))
+    both = iso2631.weight_signal(x, FS, "Wd")
+    assert both.shape == (2000, 3)
+    np.testing.assert_allclose(both[:, 1], iso2631.weight_signal(x[:, 1], FS, "Wd"), atol=1e-12)

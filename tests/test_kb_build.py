@@ -129,7 +129,7 @@ def test_a_build_killed_half_way_leaves_the_old_database_answering(tmp_path):
     out = tmp_path / "kb.sqlite"
     kb.build([tmp_path / "old"], out)
     before = kb.open(out).query(stature_m=1.70, mass_kg=68.0, sex="male").mean.copy()
-    big = cohort_bodies(160, seed=9)
+    big = cohort_bodies(80, seed=9)
     big["name"] = [f"N{i:03d}" for i in range(len(big))]
     write_cohort(tmp_path / "new", big, trials=1)
     code = f"import kb; kb.build([{str(tmp_path / 'new')!r}], {str(out)!r})"
@@ -137,7 +137,7 @@ def test_a_build_killed_half_way_leaves_the_old_database_answering(tmp_path):
     deadline = time.monotonic() + 30
     while not list(tmp_path.glob(".kb.*.tmp.sqlite")) and time.monotonic() < deadline:
         time.sleep(0.01)
-    time.sleep(0.5)  # let it insert trials into the temporary copy
+    time.sleep(0.2)  # let it insert trials into the temporary copy
     still_running = proc.poll() is None
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()

@@ -72,7 +72,10 @@ def test_taller_drivers_sit_further_back(predictions):
 
 def test_short_driver_is_a_result_with_unmet_constraints(sedan):
     p = predict_posture(Subject(1.30, 40.0, "female", name="short"), sedan, max_iterations=25)
-    assert "pelvis_on_seat" in p.unmet or any(u.startswith(("heel_", "ball_")) for u in p.unmet)
+    # the seat goes fully forward and the pelvis stays on it; the feet cannot reach the pedals
+    assert p.seat_travel_fraction == 0.0
+    assert "pelvis_on_seat" not in p.unmet and "back_on_seat_back" not in p.unmet
+    assert {"heel_r_on_floor", "ball_r_on_pedal"} & set(p.unmet)
     worst = p.constraints.set_index("constraint").loc[list(p.unmet), "error"]
     assert (worst > 0.01).all()
     assert np.isfinite(p.q).all()
@@ -112,3 +115,28 @@ def test_cli_predict_json_and_out(tmp_path, capsys):
     assert printed["prediction"]["package"] == "suv" and printed["prediction"]["unmet"] == []
     assert set(printed["angles_seated_median_deg"]) == set(ANGLE_NAMES)
     assert json.loads((tmp_path / "p" / "summary.json").read_text())["subject"]["stature_m"] == 1.62
+
+
+def test_task_jacobians_match_finite_differences(sedan):
+    """Pinocchio frame Jacobians of the task residuals agree with finite differences over v and s."""
+    import pinocchio as pin
+
+    from posture.predict import _Task
+    from skeletons.build import build_skeleton
+
+    sk = build_skeleton(Subject(1.7, 70.0, "male"))
+    task = _Task(sk, sedan)
+    rng = np.random.default_rng(0)
+    q = pin.integrate(sk.model, sk.neutral_q(), 0.1 * rng.normal(size=sk.model.nv))
+    items, _ = task.evaluate(q, 0.4)
+    h = 1e-6
+    for i in list(range(sk.model.nv)) + ["s"]:
+        if i == "s":
+            shifted, _ = task.evaluate(q, 0.4 + h)
+        else:
+            dv = np.zeros(sk.model.nv)
+            dv[i] = h
+            shifted, _ = task.evaluate(pin.integrate(sk.model, q, dv), 0.4)
+        col = sk.model.nv if i == "s" else i
+        for (name, _, r0, J), (_, _, r1, _) in zip(items, shifted):
+            assert np.allclose((r1 - r0) / h, J[:, col], atol=1e-4), (name, i)

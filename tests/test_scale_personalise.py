@@ -40,14 +40,16 @@ def personalised(subject, truth):
     q = pin.neutral(truth.model)
     q[2] = 1.0
     static = capture_of(truth, np.repeat(q[None], 12, axis=0))
+    static = static.select([l for l in static.labels if l not in ("LFIN", "RFIN", "LMC5", "RMC5")])
     return personalise(build_skeleton(subject), static)
 
 
 def test_scale_factors_are_recovered(personalised) -> None:
     for seg, f in TRUE_SCALE.items():
         assert personalised.scale[seg] == pytest.approx(f, abs=0.03), seg
-    assert personalised.scale["head"] == 1.0  # no marker constrains... the head has markers here
-    assert set(personalised.scale.values()) <= set(np.clip(list(personalised.scale.values()), 0.8, 1.2))
+    for seg in ("pelvis", "thorax", "foot_l"):
+        assert personalised.scale[seg] == pytest.approx(1.0, abs=0.03), seg
+    assert personalised.scale["hand_l"] == 1.0  # no hand markers in this static trial: not fitted
 
 
 def test_personalised_skeleton_fits_a_motion_trial(personalised, truth) -> None:

@@ -89,3 +89,17 @@ def test_cli_cohort_and_errors(tmp_path, capsys):
     assert read_capture(tmp_path / "c" / "S01" / "S01.c3d").n_frames == 10
     code = main(["synth", "cohort", "--n", "0", "--package", "x.json", "--out", str(tmp_path)])
     assert code == 2 and "--n 0: the cohort needs at least one subject" in capsys.readouterr().err
+
+
+def test_hands_stay_on_the_turning_wheel(cohort):
+    out, manifest = cohort
+    row = manifest.iloc[1]
+    sk = build_skeleton(Subject(row.stature_m, row.mass_kg, row.sex, name=row.subject))
+    q = np.load(out / row.subject / f"{row.subject}_q.npy")
+    pkg = bundled_package("sedan")
+    hands = np.array([[sk.joint_centres(qk)[f"mcp_{s}"] for s in "lr"] for qk in q])  # (T, 2, 3)
+    radius = np.linalg.norm(hands - pkg.wheel_centre_m, axis=2)
+    assert np.abs(radius - 0.5 * pkg.wheel_diameter_m).max() < 0.01
+    steer = json.loads((out / row.subject / f"{row.subject}_effects.json").read_text())["motion"]["steering"]
+    travel = np.ptp(hands[:, 0, 2])  # the left hand moves up and down the rim as the wheel turns
+    assert travel > 0.5 * pkg.wheel_diameter_m * np.radians(steer["amplitude_deg"]) * 0.5

@@ -12,6 +12,7 @@ from posture.mot import write_mot
 from posture.torques import OPENSIM_TO_LAB, heading, joint_torques, read_grf
 from posture.types import Motion
 from skeletons import Subject, build_skeleton
+from skeletons.errors import CaptureError
 
 STS1_GRF = MOCAP / "nimblephysics/data/grf/Subject4/ID/STS1_grf.mot"
 
@@ -138,3 +139,26 @@ def test_measured_foot_forces_are_used_and_the_seat_takes_the_rest(skeleton, tmp
     support = contacts[["seat_l_fz_n", "seat_r_fz_n", "backrest_fz_n"]].sum(axis=1) + 240.0
     assert np.allclose(support / weight_n(skeleton), 1.0, atol=1e-6)
     assert contacts["residual_n"].max() < 1e-6
+
+
+def test_c3d_force_platforms_read_in_metres_with_cop_on_the_plate():
+    path = MOCAP / "BTKData/Input/C3DSamples/PiG/PiG_Motion-FlatFoot-Full.c3d"
+    time, plates = read_grf(path)
+    assert [p["name"] for p in plates] == ["platform_1", "platform_2"]
+    assert time.shape == (3150,) and time[1] == pytest.approx(1e-3)  # 1000 Hz analogs
+    import ezc3d
+
+    corners = [np.asarray(p["corners"]) * 1e-3 for p in ezc3d.c3d(str(path), extract_forceplat_data=True)["data"]["platform"]]
+    for p, c in zip(plates, corners):
+        loaded = p["force"][:, 2] > 100.0
+        assert 400.0 < p["force"][:, 2].max() < 900.0 and loaded.sum() > 300  # one stance of an adult
+        cop = p["point"][p["force"][:, 2] > 200.0]
+        tol_m = 0.02  # CoP noise near the plate's edge at heel strike and toe off
+        assert (cop[:, 0] >= c[0].min() - tol_m).all() and (cop[:, 0] <= c[0].max() + tol_m).all()
+        assert (cop[:, 1] >= c[1].min() - tol_m).all() and (cop[:, 1] <= c[1].max() + tol_m).all()
+        assert np.abs(p["moment"][loaded, :2]).max() < 1e-9 * np.abs(p["moment"][loaded, 2]).max()  # vertical
+
+
+def test_c3d_without_platforms_is_a_clear_error():
+    with pytest.raises(CaptureError, match="kinematics_racing_static.c3d: the C3D has no force platform data"):
+        read_grf(MOCAP / "kineticstoolkit/data/kinematics_racing_static.c3d")

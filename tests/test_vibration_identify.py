@@ -77,3 +77,28 @@ def test_bad_measurements_name_the_fix():
         identify(model, pd.DataFrame({"frequency_hz": [1.0, 2.0], "magnitude": [1, 1], "output": ["neck_z"] * 2}))
     with pytest.raises(VibrationError, match="row.*frequency_hz <= 0"):
         identify(model, pd.DataFrame({"frequency_hz": [0.0, 2.0], "magnitude": [1, 1]}))
+
+
+def test_tied_legs_share_one_value(truth):
+    from posture.vibration.fivedof import SYMMETRIC_LEGS
+
+    sym = truth.with_params(k5=truth.params["k4"], c5=truth.params["c4"])
+    measured = synthetic(sym, np.geomspace(0.5, 20, 30), np.random.default_rng(2), outputs=("head_z", "leg_l_z"))
+    fit = identify(FiveDOF.default(), measured, n_starts=2, tie=SYMMETRIC_LEGS)
+    assert fit.params["k5"] == fit.params["k4"] and fit.std["c5"] == fit.std["c4"]
+    assert fit.params["k4"] == pytest.approx(sym.params["k4"], rel=0.03)
+    assert fit.model.params["c5"] == fit.params["c4"]
+    with pytest.raises(VibrationError, match="tied to a parameter of the other kind"):
+        identify(FiveDOF.default(), measured, tie={"k5": "c4"})
+
+
+def test_seat_apparent_mass_alone_identifies_the_seat(truth):
+    f = np.geomspace(0.5, 20, 30)
+    apm = truth.apparent_mass(f, through=["seat"])
+    measured = pd.DataFrame({"frequency_hz": f, "magnitude": np.abs(apm), "phase_deg": np.angle(apm, deg=True),
+                             "output": "apparent_mass_seat"})
+    start = truth.with_params(k6=0.5 * truth.params["k6"], c6=2.0 * truth.params["c6"])
+    fit = identify(start, measured, free=["k6", "c6"], n_starts=1)
+    assert fit.params["k6"] == pytest.approx(truth.params["k6"], rel=1e-4)
+    assert fit.params["c6"] == pytest.approx(truth.params["c6"], rel=1e-4)
+    assert fit.curves["model_magnitude"].to_numpy() == pytest.approx(np.abs(apm), rel=1e-4)

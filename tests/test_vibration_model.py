@@ -2,6 +2,8 @@
 shared parameters, augmented topologies, and errors that name the fix."""
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from posture.vibration import FiveDOF, Link, LumpedModel
 from skeletons.errors import VibrationError
@@ -118,3 +120,21 @@ def test_apparent_mass_through_chosen_base_links():
     assert abs(seat[1]) == pytest.approx(seat[0].real, rel=0.02)
     with pytest.raises(VibrationError, match="no base link labelled backrest"):
         model.apparent_mass(f, through=["backrest"])
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(1, 5), seed=st.integers(0, 10_000))
+def test_any_chain_tends_to_rigid_motion_at_low_frequency(n, seed):
+    """Random chains with random side links to the base: T(0) = 1, apparent mass(0) = total mass."""
+    rng = np.random.default_rng(seed)
+    masses = {f"m{i}": float(rng.uniform(1, 40)) for i in range(n)}
+    links = [Link("m0", "base", "k0", "c0")] + [Link(f"m{i}", f"m{i - 1}", f"k{i}", f"c{i}") for i in range(1, n)]
+    links += [Link(f"m{i}", "base", f"kb{i}", f"cb{i}") for i in range(1, n) if rng.random() < 0.3]
+    params = {p: float(rng.uniform(1e3, 1e5)) if p[0] == "k" else float(rng.uniform(50, 2e3))
+              for lk in links for p in (lk.k, lk.c)}
+    model = LumpedModel(masses, links, params)
+    T = model.transmissibility([0.0, 1e-3])
+    np.testing.assert_allclose(T, 1.0, atol=1e-4)
+    assert abs(model.apparent_mass([1e-3])[0]) == pytest.approx(sum(masses.values()), rel=1e-4)
+    # passive damped system: every resonance peak is finite and above 1
+    assert all(1.0 <= pk < 1e3 for _, pk in model.resonances(0.1, 50.0).values())

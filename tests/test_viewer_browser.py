@@ -34,7 +34,8 @@ def viewer(tmp_path_factory: pytest.TempPathFactory):
 
     results = tmp_path_factory.mktemp("results")
     make_trial(results / "T1", n_frames=N_FRAMES)
-    app = ViewerApp(results, port=0, predict=False).start()
+    # no image-based lighting: its first draw takes ~30 s in software WebGL
+    app = ViewerApp(results, port=0, predict=False, environment_map=False).start()
     try:
         yield app
     finally:

@@ -34,7 +34,8 @@ def make_trial(folder: Path, *, n_frames: int = N_FRAMES, seed: int = 0) -> Path
     q[:, knee] += swing[:, None]
     time_s = np.arange(n_frames) / RATE_HZ
     labels = list(sk.marker_frames)
-    model = np.array([[sk.marker_positions(qi)[l] for l in labels] for qi in q])
+    data = sk.model.createData()
+    model = np.array([[pos[l] for l in labels] for pos in (sk.marker_positions(qi, data) for qi in q)])
     measured = model + rng.normal(0, 0.003, model.shape)
     resid = np.linalg.norm(measured - model, axis=2)
     folder.mkdir(parents=True, exist_ok=True)

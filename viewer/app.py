@@ -337,14 +337,15 @@ class ViewerApp:
     package : a posture.package.Package to draw (seat, wheel, pedals) and to predict postures
         in; the bundled sedan when omitted (drawn only when there is no trial to show)
     predict : run posture.predict for the KB tab's bodies (a few seconds each, in the background)
+    environment_map : image-based lighting (off: faster first draw in software WebGL)
     seat_mesh, seat_units : a seat or cabin mesh file and its length unit, optional
     """
 
     def __init__(self, source: str | Path | Source | None, *, host: str = "127.0.0.1", port: int = 8080,
                  package: Any = None, seat_mesh: str | Path | None = None, seat_units: str = "m",
-                 predict: bool = True) -> None:
+                 predict: bool = True, environment_map: bool = True) -> None:
         self.source = source if isinstance(source, Source) else open_source(source)
-        self.predict = predict
+        self.predict, self.environment_map = predict, environment_map
         self.host, self.requested_port = host, port
         self.package = package if package is not None else _bundled_package()
         self.draw_package = package is not None or not self.source.trials
@@ -368,6 +369,10 @@ class ViewerApp:
         s = self.server
         s.gui.configure_theme(control_width="large", dark_mode=False, show_logo=False)
         s.scene.set_up_direction("+z")
+        # no shadow maps: they dominate the first draw in software WebGL and add little here
+        s.scene.configure_default_lights(enabled=True, cast_shadow=False)
+        if not self.environment_map:
+            s.scene.configure_environment_map(None)
         s.initial_camera.position = tuple(CAMERA_FROM_PELVIS_M + [0.0, 0.0, 0.5])
         s.initial_camera.look_at = tuple(CAMERA_AT_PELVIS_M + [0.0, 0.0, 0.5])
         sc.add_floor(s.scene)

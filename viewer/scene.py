@@ -135,7 +135,7 @@ class Manikin:
             self.nodes[s] = scene.add_frame(f"{root}/{s}", show_axes=False)
             self.mesh_nodes[s] = scene.add_mesh_simple(
                 f"{root}/{s}/mesh", vertices=mesh.vertices.astype(np.float32), faces=mesh.faces.astype(np.uint32),
-                color=SKIN_RGB, flat_shading=False)
+                color=SKIN_RGB, flat_shading=False, cast_shadow=False, receive_shadow=False)
         self.q: np.ndarray | None = None
         self.offsets_m: dict[str, np.ndarray] = {}
 
@@ -312,13 +312,14 @@ def add_package(scene: Any, package: Any) -> dict[str, Any]:
 
 def add_floor(scene: Any, *, z_m: float = 0.0) -> Any:
     return scene.add_grid("/vehicle/floor", width=4.0, height=4.0, plane="xy", cell_size=0.25,
-                          position=(0.5, 0.0, z_m))
+                          shadow_opacity=0.0, position=(0.5, 0.0, z_m))
 
 
 def add_cabin_mesh(scene: Any, mesh: trimesh.Trimesh, name: str = "seat") -> Any:
     """A loaded seat/cabin mesh (already in metres) at ``/vehicle/<name>``."""
     return scene.add_mesh_simple(f"/vehicle/{name}", vertices=mesh.vertices.astype(np.float32),
-                                 faces=mesh.faces.astype(np.uint32), color=(120, 125, 135), opacity=0.6)
+                                 faces=mesh.faces.astype(np.uint32), color=(120, 125, 135), opacity=0.6,
+                                 cast_shadow=False, receive_shadow=False)
 
 
 def _snap_to_axis(v: np.ndarray) -> np.ndarray:

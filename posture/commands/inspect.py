@@ -1,7 +1,9 @@
 """``posture inspect FILE... [--json]``: one summary row per capture file.
 
-Folders are walked for .c3d, .trc and .csv files. A file that cannot be read keeps its row,
-with the error; each error is also one line on stderr, and the exit status is 2 if any failed.
+Folders are walked for .c3d, .trc and .csv files; other files named (readme.txt, model.osim, as a
+shell glob gives them) are skipped with one note on stderr, and a file reached twice is listed
+once. A file that cannot be read keeps its row, with the error; each error is also one line on
+stderr, and the exit status is 2 if any failed.
 """
 from __future__ import annotations
 
@@ -28,15 +30,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="force the marker set (pig, helen_hayes, opensim_gait, opencap, isb)")
 
 
-def expand(paths: list[Path]) -> list[Path]:
-    """Files as given, folders replaced by the capture files under them (sorted)."""
+def expand(paths: list[Path]) -> tuple[list[Path], list[Path]]:
+    """Capture files to inspect (folders replaced by the capture files under them, sorted; each
+    file once), and the other files named, which are skipped."""
     out: list[Path] = []
+    skipped: list[Path] = []
+    seen: set[Path] = set()
     for p in paths:
-        if p.is_dir():
-            out += sorted(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in FORMATS)
-        else:
-            out.append(p)
-    return out
+        found = sorted(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in FORMATS) if p.is_dir() else [p]
+        for f in found:
+            if f.suffix.lower() not in FORMATS and f.exists():
+                skipped.append(f)
+            elif f.resolve() not in seen:
+                seen.add(f.resolve())
+                out.append(f)
+    return out, skipped
 
 
 def _cell(value: object) -> str:
@@ -67,7 +75,10 @@ def format_table(rows: list[dict]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    files = expand(args.files)
+    files, skipped = expand(args.files)
+    if skipped:
+        print(f"posture: skipped {len(skipped)} files that are not .c3d, .trc or .csv ({skipped[0].name}"
+              f"{', ...' if len(skipped) > 1 else ''}).", file=sys.stderr)
     if not files:
         print("posture: no .c3d, .trc or .csv files found under the paths given. Check the paths.", file=sys.stderr)
         return 2

@@ -40,8 +40,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     f = sub.add_parser("fit", help="identify k and c from a measured transmissibility CSV")
     f.add_argument("measured", type=Path, metavar="MEASURED.csv",
-                   help="frequency_hz, magnitude [, phase_deg, output, condition, accel_rms_ms2]")
+                   help="frequency_hz, magnitude [, phase_deg, output, condition, accel_rms_ms2, stature_m, mass_kg]; "
+                   "output: head_z (default), torso_z, lower_torso_z, leg_l_z, leg_r_z, apparent_mass (kg, all "
+                   "base links), apparent_mass_seat (kg, seat pan)")
     _body_arguments(f, required=False)
+    f.add_argument("--asymmetric", action="store_true",
+                   help="fit the right leg's k5, c5 apart from the left's (default: tied, k5 = k4, c5 = c4)")
     f.add_argument("--starts", type=int, default=8, help="number of optimiser starts")
     f.add_argument("--seed", type=int, default=0, help="seed of the extra starts")
     f.add_argument("--json", action="store_true", help="print JSON (parameters, uncertainty, residuals, curves)")
@@ -155,6 +159,10 @@ def _stht(args: argparse.Namespace) -> int:
     print("resonances (|body/seat acceleration| peak):")
     for m, (fr, pk) in res.items():
         print(f"  {m:<12} {fr:6.2f} Hz  peak {pk:5.2f}")
+    unit = {"acceleration": "-", "velocity": "s", "displacement": "s^2"}[args.quantity]
+    print(f"|{args.quantity} / seat acceleration| ({unit}); --csv or --json for phases and apparent mass:")
+    cols = ["frequency_hz", *(f"{m}_mag" for m in model.mass_names), "apparent_mass_kg"]
+    print(table[cols].to_string(index=False, float_format=lambda x: f"{x:.4g}"))
     if args.plot is not None:
         print(f"plot: {args.plot}")
     return 0
@@ -164,6 +172,7 @@ def _fit(args: argparse.Namespace) -> int:
     import pandas as pd
 
     from posture.vibration import identify
+    from posture.vibration.fivedof import SYMMETRIC_LEGS
     from skeletons.errors import VibrationError
 
     try:
@@ -172,9 +181,16 @@ def _fit(args: argparse.Namespace) -> int:
         raise VibrationError(f"{args.measured}: cannot read as CSV ({exc}). Give frequency_hz and magnitude columns.") from exc
     if "condition" not in measured.columns and "accel_rms_ms2" in measured.columns:
         measured["condition"] = measured["accel_rms_ms2"].map(lambda v: f"{v:g} m/s2")
+    if args.stature is None and args.mass is None and {"stature_m", "mass_kg"} <= set(measured.columns):
+        body = measured[["stature_m", "mass_kg"]].drop_duplicates()
+        if len(body) != 1:
+            raise VibrationError(f"{args.measured}: rows of {len(body)} different bodies (stature_m, mass_kg). "
+                                 "Fit one body at a time, or pass --stature and --mass.")
+        args.stature, args.mass = float(body.iloc[0, 0]), float(body.iloc[0, 1])
     model = _model(args)
     try:
-        result = identify(model, measured, n_starts=args.starts, seed=args.seed)
+        result = identify(model, measured, n_starts=args.starts, seed=args.seed,
+                          tie=None if args.asymmetric else SYMMETRIC_LEGS)
     except VibrationError as exc:
         raise VibrationError(f"{args.measured}: {exc}") from exc
     if args.plot is not None:
@@ -190,7 +206,7 @@ def _fit(args: argparse.Namespace) -> int:
     print(f"{args.measured}: {len(result.curves)} points, outputs {', '.join(dict.fromkeys(result.curves['output']))}; "
           f"rms residual {result.rms_residual:.4f} (best of {len(result.start_costs)} starts)")
     for p, v in result.params.items():
-        flag = "  at bound" if p in result.at_bound else ""
+        flag = "  at bound" if p in result.at_bound else ("  = " + SYMMETRIC_LEGS[p] if p in SYMMETRIC_LEGS and not args.asymmetric else "")
         print(f"  {p:<4} {v:12.6g} +- {result.std[p]:.3g}{flag}")
     print(result.residuals.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
     if args.plot is not None:

@@ -7,7 +7,7 @@ candidate effects as :class:`Candidate` residual functions. :func:`diagnose` the
 for every domain (``reference/gap.md`` section 4):
 
 1. noise floor (RMS of ``sigma``) and the closable gap;
-2. where: the share of the refitted base model's held-out excess error in each place;
+2. where: the share of the refitted base model's excess error (above the noise) in each place;
 3. which: every candidate fitted on the training parts and judged on the held-out part, beside
    two competitors that always run, the refitted base model and a free discrepancy term, with
    AICc on the full fit;
@@ -127,7 +127,7 @@ class Diagnosis:
     where: list[dict[str, Any]]
     ranking: list[Fitted]
     verdict: dict[str, Any]
-    base_heldout_residual: np.ndarray  # (N,) cross-validated residual of the refitted base
+    base_residual: np.ndarray  # (N,) residual of the base refitted on all data
     fits: dict[str, np.ndarray]  # full-data parameters of every model
 
     def to_json(self) -> dict[str, Any]:
@@ -162,7 +162,7 @@ def _least_squares(cand: Candidate, objective: Callable[[np.ndarray], np.ndarray
     for x0 in starts:
         x0 = np.clip(x0, lower + 1e-9 * (upper - lower), upper - 1e-9 * (upper - lower))
         sol = least_squares(fun, x0, jac=jac, bounds=(lower, upper), method="trf", x_scale=upper - lower,
-                            max_nfev=20 * (len(x0) + 1), xtol=1e-4, ftol=1e-4)
+                            max_nfev=10 * (len(x0) + 1), xtol=1e-4, ftol=1e-4)
         if sol.cost < best_cost:
             best, best_cost = sol.x, sol.cost
     return best
@@ -275,9 +275,9 @@ def diagnose(problem: Problem, *, n_boot: int = 400, seed: int = 0) -> Diagnosis
            "base_train": float(np.sqrt(np.mean(base_full ** 2))),
            "base_heldout": float(np.sqrt(np.mean(heldout[BASE] ** 2))),
            "noise_floor": float(np.sqrt(np.mean(sigma ** 2)))}
-    where = localise(heldout[BASE], problem)
+    where = localise(base_full, problem)
     verdict = _verdict(problem, ranking, fits, z2[BASE])
-    return Diagnosis(problem.domain, gap, where, ranking, verdict, heldout[BASE], fits)
+    return Diagnosis(problem.domain, gap, where, ranking, verdict, base_full, fits)
 
 
 def localise(residual: np.ndarray, problem: Problem) -> list[dict[str, Any]]:

@@ -68,7 +68,7 @@ def plot_residual_map(diagnosis: Diagnosis, path: Path) -> None:
     ax.set_xticks(range(len(outputs)), outputs, rotation=30, ha="right")
     ax.set_yticks(range(len(bands)), [f"{lo:g}-{hi:g} Hz" for lo, hi in bands])
     fig.colorbar(im, ax=ax, label="share of the gap")
-    ax.set_title("where the refitted base model misses (held out)")
+    ax.set_title("where the refitted base model misses")
     _save(fig, path)
 
 

@@ -269,7 +269,8 @@ def _noise_sd(values: pd.Series, keys: list[str], t: pd.DataFrame) -> tuple[np.n
         return np.maximum(pooled, 1e-4) / np.sqrt(n.to_numpy()), "repeats"
     mean = groups.mean().reset_index()
     d2 = mean.groupby(keys[:-1], sort=True)[values.name].transform(lambda s: s.diff().diff())
-    rough = math.sqrt(float(np.nanmean(d2 ** 2)) / 6) if np.isfinite(d2).any() else 0.02
+    # white noise of sd s gives second differences of sd s*sqrt(6); the median resists resonance curvature
+    rough = float(np.nanmedian(np.abs(d2))) / (0.6745 * math.sqrt(6)) if np.isfinite(d2).any() else 0.02
     return np.full(len(mean), max(rough, 1e-4)), "curve roughness (no repeats)"
 
 

@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 
 from skeletons.anthropometry import segment_table
-from skeletons.datafiles import data_path
+from skeletons.datafiles import data_path, read_reference
 from skeletons.errors import VibrationError
 from skeletons.types import Subject
 
@@ -68,6 +68,9 @@ BOUNDS: Mapping[str, tuple[float, float]] = MappingProxyType({
     **{f"k{i}": (0.0, K_MAX_NM) for i in (1, 4, 5, 6)},
     **{f"k{i}": (50.0, 3.0e5) for i in (2, 3)},
 })
+
+#: identify(tie=...) for a symmetric body: the right leg follows the left
+SYMMETRIC_LEGS: Mapping[str, str] = MappingProxyType({"k5": "k4", "c5": "c4"})
 
 DEFAULT_SUBJECT = Subject(1.75, 75.0, "male", name="default adult")
 DEFAULT_PARAMS_FILE = ("vibration", "fivedof_default.csv")
@@ -124,8 +127,6 @@ LEG_TARGET_PEAK_HZ, LEG_TARGET_ZETA = 12.0, 0.3
 
 def _literature_mean(freq_hz: np.ndarray, mag_col: str, phase_col: str, normalise: bool) -> np.ndarray:
     """Complex mean over the recalled literature models of one response column."""
-    from skeletons.datafiles import read_reference
-
     ref = read_reference("models_stht_computed.csv")
     x = np.log(freq_hz)
     curves = []
@@ -165,8 +166,6 @@ def default_targets(total_mass_kg: float, freq_hz: np.ndarray = TARGET_FREQ_HZ) 
 
 def literature_neck() -> dict[str, float]:
     """k1, c1 of the neck from Boileau & Rakheja 1998 (``models_lumped.csv``, unverified)."""
-    from skeletons.datafiles import read_reference
-
     ref = read_reference("models_lumped.csv")
     row = ref[(ref["model"] == "BR1998") & (ref["element"] == "k1/c1")].iloc[0]
     k, c = (float(v) for v in str(row["value"]).split("/"))

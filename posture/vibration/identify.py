@@ -10,7 +10,7 @@ Uncertainty: the Gauss-Newton covariance ``s^2 (J^T J)^-1`` at the optimum (log 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -18,7 +18,7 @@ from scipy import optimize
 
 from skeletons.errors import VibrationError
 
-from .model import LumpedModel, parameter_matrices, response_of
+from .model import BASE, LumpedModel, parameter_matrices, response_of
 
 #: octave band edges (Hz) of the residual report
 DEFAULT_BANDS_HZ: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0)
@@ -26,8 +26,11 @@ DEFAULT_BANDS_HZ: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0
 LOG_FLOOR = 1.0
 REQUIRED_COLUMNS = ("frequency_hz", "magnitude")
 OUTPUT_SUFFIX = "_z"
-#: output name of the apparent mass (kg; its residual is divided by the model's total mass)
+#: output names of the apparent mass (kg; residuals divided by the model's total mass):
+#: the force through every base link, and through the base links labelled "seat" only (seat pan)
 APPARENT_MASS = "apparent_mass"
+APPARENT_MASS_SEAT = "apparent_mass_seat"
+SEAT_LABEL = "seat"
 
 RESIDUAL_COLUMNS = ("output", "band_lo_hz", "band_hi_hz", "n", "rms_magnitude_error",
                     "rms_relative_magnitude_error", "rms_phase_error_deg")
@@ -77,6 +80,8 @@ def check_measurement(table: pd.DataFrame, model: LumpedModel, where: str = "mea
         t["phase_deg"] = np.nan
     t["output"] = t["output"].astype(str)
     known = {m + OUTPUT_SUFFIX for m in model.mass_names} | {APPARENT_MASS}
+    if _seat_links(model):
+        known.add(APPARENT_MASS_SEAT)
     bad = sorted(set(t["output"]) - known)
     if bad:
         raise VibrationError(f"{where}: unknown output(s) {', '.join(bad)}. Use one of {', '.join(sorted(known))}.")
@@ -94,25 +99,37 @@ def check_measurement(table: pd.DataFrame, model: LumpedModel, where: str = "mea
     return t.reset_index(drop=True)
 
 
+def _seat_links(model: LumpedModel) -> list[tuple[str, str, int]]:
+    """(k name, c name, mass index) of the base links labelled ``SEAT_LABEL``."""
+    out = []
+    for lk in model.links:
+        if lk.label == SEAT_LABEL and BASE in (lk.a, lk.b):
+            out.append((lk.k, lk.c, model.mass_names.index(lk.a if lk.b == BASE else lk.b)))
+    return out
+
+
 def _response_index(model: LumpedModel, t: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(unique frequencies, row -> frequency index, row -> output column) of a measurement table."""
     cols = {m + OUTPUT_SUFFIX: i for i, m in enumerate(model.mass_names)}
     cols[APPARENT_MASS] = len(cols)
+    cols[APPARENT_MASS_SEAT] = len(cols)
     freqs, inverse = np.unique(t["frequency_hz"].to_numpy(), return_inverse=True)
     return freqs, inverse, t["output"].map(cols).to_numpy()
 
 
-def _rows(T: np.ndarray, masses: np.ndarray, index: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-    """Pick each row's output from the (F, n) transmissibility (column n = apparent mass, kg)."""
+def _rows(T: np.ndarray, masses: np.ndarray, seat: np.ndarray, index: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+    """Each row's output from the (F, n) transmissibility, total and seat apparent mass (F,) kg."""
     _, inverse, col = index
-    return np.column_stack([T, T @ masses])[inverse, col]
+    return np.column_stack([T, T @ masses, seat])[inverse, col]
 
 
 def _model_response(model: LumpedModel, t: pd.DataFrame) -> np.ndarray:
     """Model transmissibility (or apparent mass, kg) at each row's frequency and output, (rows,)."""
     index = _response_index(model, t)
     masses = np.array([model.masses[m] for m in model.mass_names])
-    return _rows(model.transmissibility(index[0]), masses, index)
+    seat = (model.apparent_mass(index[0], through=[SEAT_LABEL]) if _seat_links(model)
+            else np.zeros(index[0].size, dtype=complex))
+    return _rows(model.transmissibility(index[0]), masses, seat, index)
 
 
 def identify(
@@ -123,6 +140,7 @@ def identify(
     n_starts: int = 8,
     seed: int = 0,
     bands_hz: Sequence[float] = DEFAULT_BANDS_HZ,
+    tie: Mapping[str, str] | None = None,
     max_nfev: int = 400,
 ) -> Identification:
     """Fit ``free`` parameters (default: all) of ``model`` to ``measured``.
@@ -135,23 +153,37 @@ def identify(
     free : parameter names to fit; the others stay at the model's values
     n_starts : starts: the model's values, then log-uniform draws within x/10..x10 of them
     seed : seed of the start draws
+    tie : follower -> leader parameters that share one value (e.g. ``{"k5": "k4", "c5": "c4"}``
+        for symmetric legs); followers take the leader's value, fitted or not
     max_nfev : residual evaluations allowed per start (a start that runs out still counts)
     """
     t = check_measurement(measured, model)
+    tie = dict(tie or {})
     names = list(free) if free is not None else list(model.param_names)
-    unknown = sorted(set(names) - set(model.param_names))
+    unknown = sorted((set(names) | set(tie) | set(tie.values())) - set(model.param_names))
     if unknown:
         raise VibrationError(f"identify: unknown parameter(s) {', '.join(unknown)}. Known: {', '.join(model.param_names)}.")
+    chained = sorted(set(tie) & set(tie.values()))
+    if chained:
+        raise VibrationError(f"identify: {', '.join(chained)} both follow and lead in tie. Tie every follower to one leader.")
+    stiffness = {link.k for link in model.links}
+    mixed = sorted(f for f, lead in tie.items() if (f in stiffness) != (lead in stiffness))
+    if mixed:
+        raise VibrationError(f"identify: {', '.join(mixed)} tied to a parameter of the other kind. Tie k to k, c to c.")
+    model = model.with_params(**{f: model.params[lead] for f, lead in tie.items()})
+    names = [p for p in names if p not in tie]
+    if not names:
+        raise VibrationError("identify: no free parameter left (free minus tied followers). Free at least one.")
     if n_starts < 1:
         raise VibrationError(f"identify: n_starts={n_starts}; give at least 1.")
     lo = np.log(np.array([max(model.bounds[p][0], LOG_FLOOR) for p in names]))
     hi = np.log(np.array([model.bounds[p][1] for p in names]))
     target = t["magnitude"].to_numpy() * np.exp(1j * np.deg2rad(np.nan_to_num(t["phase_deg"].to_numpy())))
     has_phase = np.isfinite(t["phase_deg"].to_numpy())
-    weight = np.where(t["output"].to_numpy() == APPARENT_MASS, 1.0 / model.total_mass_kg, 1.0)
+    weight = np.where(np.isin(t["output"].to_numpy(), [APPARENT_MASS, APPARENT_MASS_SEAT]), 1.0 / model.total_mass_kg, 1.0)
     index = _response_index(model, t)
     magnitude = t["magnitude"].to_numpy()
-    residual, jacobian = _least_squares_problem(model, names, index, target, magnitude, has_phase, weight)
+    residual, jacobian = _least_squares_problem(model, names, tie, index, target, magnitude, has_phase, weight)
     u0 = np.clip(np.log(np.maximum([model.params[p] for p in names], LOG_FLOOR)), lo, hi)
     rng = np.random.default_rng(seed)
     starts = [u0] + [rng.uniform(np.maximum(lo, u0 - np.log(10)), np.minimum(hi, u0 + np.log(10)))
@@ -161,12 +193,14 @@ def identify(
     best = min(fits, key=lambda r: r.cost)
 
     params = dict(zip(names, np.exp(best.x)))
+    params.update({f: params[lead] for f, lead in tie.items() if lead in params})
     fitted = model.with_params(**params)
     n_res = int(has_phase.sum()) + t.shape[0]  # the zero imaginary rows carry no information
     dof = max(n_res - len(names), 1)
     s2 = 2.0 * best.cost / dof
     cov_u = s2 * np.linalg.pinv(best.jac.T @ best.jac)
     std = {p: float(params[p] * np.sqrt(max(cov_u[i, i], 0.0))) for i, p in enumerate(names)}
+    std.update({f: std[lead] for f, lead in tie.items() if lead in std})
     at_bound = tuple(p for i, p in enumerate(names) if min(best.x[i] - lo[i], hi[i] - best.x[i]) < 1e-6)
     curves = _curves(fitted, t)
     return Identification(
@@ -182,14 +216,21 @@ def identify(
     )
 
 
-def _least_squares_problem(model, names, index, target, magnitude, has_phase, weight):
+def _least_squares_problem(model, names, tie, index, target, magnitude, has_phase, weight):
     """Residual and analytic Jacobian (log-parameter space) of the fit.
 
     The system is linear in k and c, so ``[K | Kb]`` and ``[C | Cb]`` are sums of unit
     matrices times values; with A = K + jwC - w^2 M and Z = A^-1 (Kb + jwCb), a parameter p
     of unit U moves Z by dZ/dp = A^-1 s (U_b - U Z), s = 1 for a stiffness, jw for a damping.
+    A tied follower adds its unit to its free leader's. The seat-pan apparent mass
+    sum (k + jwc)(1 - Z_i) / (jw)^2 also depends on its link's k and c directly.
     """
     M, units = parameter_matrices(model)
+    leader = {p: tie.get(p, p) for p in model.params}
+    seat_links = _seat_links(model)
+    for follower, lead in tie.items():
+        if lead in names:
+            units[lead] = units[lead] + units.pop(follower)
     n = M.shape[0]
     masses = np.diag(M).copy()
     freqs = index[0]
@@ -210,8 +251,27 @@ def _least_squares_problem(model, names, index, target, magnitude, has_phase, we
         Z = np.linalg.solve(A, (KK[:, n][None] + jw * CC[:, n][None])[..., None])[..., 0]
         return v, A, Z
 
+    def values(v):
+        current = {**model.params, **dict(zip(names, v))}
+        return {p: current[leader[p]] if leader[p] in names else current[p] for p in current}
+
+    def seat(Z, vals):
+        out = np.zeros(freqs.size, dtype=complex)
+        for k, c, i in seat_links:
+            out += (vals[k] + jw[:, 0] * vals[c]) * (1.0 - Z[:, i]) / jw[:, 0] ** 2
+        return out
+
+    def dseat(Z, dZ, v, vals):
+        out = np.zeros((freqs.size, len(names)), dtype=complex)
+        for k, c, i in seat_links:
+            direct = np.array([(v[q] if leader[k] == p else 0.0) + jw[:, 0] * (v[q] if leader[c] == p else 0.0)
+                               for q, p in enumerate(names)]).reshape(len(names), -1).T  # (F, Q)
+            out += (direct * (1.0 - Z[:, i])[:, None] - (vals[k] + jw * vals[c]) * dZ[:, i, :]) / jw**2
+        return out
+
     def residual(u):
-        H = _rows(solve(u)[2], masses, index)
+        v, _, Z = solve(u)
+        H = _rows(Z, masses, seat(Z, values(v)), index)
         d = H - target
         return np.concatenate([weight * np.where(has_phase, d.real, np.abs(H) - magnitude),
                                weight * np.where(has_phase, d.imag, 0.0)])
@@ -222,9 +282,11 @@ def _least_squares_problem(model, names, index, target, magnitude, has_phase, we
         B = scale[:, None, :] * (U[:, :, n].T[None] - UZ)      # (F, n, Q)
         dZ = np.linalg.solve(A, B) * v[None, None, :]          # d/d(log p)
         _, inverse, col = index
-        dT = np.concatenate([dZ, np.einsum("i,fiq->fq", masses, dZ)[:, None, :]], axis=1)
+        vals = values(v)
+        dT = np.concatenate([dZ, np.einsum("i,fiq->fq", masses, dZ)[:, None, :],
+                             dseat(Z, dZ, v, vals)[:, None, :]], axis=1)
         dH = dT[inverse, col, :]                                # (R, Q)
-        H = _rows(Z, masses, index)
+        H = _rows(Z, masses, seat(Z, vals), index)
         dmag = (np.conj(H)[:, None] * dH).real / np.maximum(np.abs(H), 1e-300)[:, None]
         top = np.where(has_phase[:, None], dH.real, dmag)
         bottom = np.where(has_phase[:, None], dH.imag, 0.0)

@@ -60,7 +60,7 @@ class LumpedModel:
     links : the Kelvin-Voigt elements
     params : mapping parameter name -> value (N/m or N s/m)
     bounds : mapping parameter name -> (low, high) for identification; parameters not
-        listed get DEFAULT_K_BOUNDS / DEFAULT_C_BOUNDS by their initial letter
+        listed get DEFAULT_K_BOUNDS, or DEFAULT_C_BOUNDS when a link uses them as damping
     name : shown in messages
     """
 
@@ -75,7 +75,8 @@ class LumpedModel:
         links = tuple(self.links)
         params = {str(k): float(v) for k, v in dict(self.params).items()}
         _check_topology(self.name, masses, links, params)
-        bounds = {p: _default_bounds(p) for p in _used_params(links)}
+        damping = {link.c for link in links}
+        bounds = {p: DEFAULT_C_BOUNDS if p in damping else DEFAULT_K_BOUNDS for p in _used_params(links)}
         bounds.update({str(k): (float(v[0]), float(v[1])) for k, v in dict(self.bounds).items()})
         object.__setattr__(self, "masses", MappingProxyType(masses))
         object.__setattr__(self, "links", links)
@@ -170,10 +171,6 @@ class LumpedModel:
     def time_response(self, t_s: np.ndarray, seat_accel_ms2: np.ndarray) -> np.ndarray:
         """Mass accelerations (T, n) m/s^2 for a seat acceleration (T,), starting at rest."""
         return time_response(self, t_s, seat_accel_ms2)
-
-
-def _default_bounds(param: str) -> tuple[float, float]:
-    return DEFAULT_C_BOUNDS if param.startswith("c") else DEFAULT_K_BOUNDS
 
 
 def _used_params(links: Iterable[Link]) -> set[str]:

@@ -1,0 +1,157 @@
+"""``make bench``: the project against its peers, side by side, in one run.
+
+Prints one table and writes ``benchmarks/results.json``: one key per row, each with the
+project's figure, the peer's and their ratio, so the numbers hold on any machine.
+Run as ``python benchmarks/run.py [--only ik,iso,...] [--out benchmarks/results.json]``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+# one thread each: the peer (OpenSim) runs single-threaded
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(var, "1")
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+ROWS = ("ik", "batch", "iso", "fivedof", "kb", "viewer", "memory")
+
+
+def _row(key: str, what: str, ours: float | None, peer: float | None, unit: str, peer_name: str,
+         better: str = "higher", **extra) -> dict:
+    ratio = None
+    if ours is not None and peer not in (None, 0):
+        ratio = ours / peer if better == "higher" else peer / ours
+    return {"key": key, "what": what, "project": ours, "peer": peer, "ratio": ratio, "unit": unit,
+            "peer_name": peer_name, "ratio_means": f"project advantage ({'higher' if better == 'higher' else 'lower'} is better)",
+            **extra}
+
+
+def _ik_rows(res: dict) -> list[dict]:
+    rows = []
+    for c in res["cases"]:
+        t = c["trial"]
+        rows.append(_row(f"ik_{t}_fps", f"IK frames/s, {t} ({c['frames']} frames, {c['markers']} markers)",
+                         c["ours_fps"], c["opensim_fps"], "frames/s", "OpenSim 4.6 InverseKinematicsTool"))
+        rows.append(_row(f"ik_{t}_marker_rms", f"IK marker RMS, {t}", 1e3 * c["ours_rms_m"], 1e3 * c["opensim_rms_m"],
+                         "mm", "OpenSim 4.6", better="lower",
+                         difference_mm=1e3 * (c["ours_rms_m"] - c["opensim_rms_m"])))
+        rows.append(_row(f"ik_{t}_marker_max", f"IK marker max, {t}", 1e3 * c["ours_max_m"], 1e3 * c["opensim_max_m"],
+                         "mm", "OpenSim 4.6", better="lower"))
+        rows.append(_row(f"ik_{t}_angle_rms_diff", f"joint-angle RMS difference project-OpenSim, {t}",
+                         c["angle_rms_diff_deg"], None, "deg", "OpenSim 4.6"))
+    return rows
+
+
+def collect(only: tuple[str, ...], workdir: Path) -> list[dict]:
+    rows: list[dict] = []
+    cohort = None
+    if {"ik", "batch", "memory", "viewer"} & set(only):
+        from benchmarks import bench_cohort
+
+        cohort = bench_cohort.make(workdir / "cohort")
+    for name in only:
+        t0 = time.perf_counter()
+        print(f"[bench] {name} ...", file=sys.stderr, flush=True)
+        if name == "ik":
+            from benchmarks import bench_ik
+
+            rows += _ik_rows(bench_ik.run(workdir, cohort.first_trial() if cohort else None))
+        elif name == "iso":
+            from benchmarks import bench_iso
+
+            r = bench_iso.run()
+            rows.append(_row("iso2631_max_band_error", f"Wk at fs={r['fs_hz']:.0f} Hz: max |error| over 0.5-80 Hz bands "
+                             "vs exact analogue", r["max_abs_err_pct"], r["bilinear_max_abs_err_pct"], "%",
+                             "plain bilinear IIR (common practice)", better="lower", bands=r["bands"]))
+            rows.append(_row("iso2631_samples_per_s", "weighting throughput, 1 h of 3-axis data at 1 kHz",
+                             r["ours_samples_per_s"], r["peer_samples_per_s"], "samples/s",
+                             "independent exact-analogue FFT weighting (freqs)"))
+        elif name == "fivedof":
+            from benchmarks import bench_fivedof
+
+            r = bench_fivedof.run()
+            rows.append(_row("fivedof_tf_10k", "5-DOF transfer functions at 10 000 frequencies", r["tf_10k_ms"],
+                             r["peer_tf_10k_ms"], "ms", "scipy.signal.freqresp of the state-space model",
+                             better="lower", max_abs_difference=r["tf_max_abs_diff"]))
+            rows.append(_row("fivedof_identification", "one identification (3 outputs, 60 frequencies, 4 starts)",
+                             r["identification_ms"], None, "ms", "none available"))
+        elif name == "batch":
+            from benchmarks import bench_batch
+
+            r = bench_batch.run(cohort, workdir / "batch")
+            rows.append(_row("batch_scaling", f"batch of {r['trials']} trials: 2 workers vs 1 (speed-up)",
+                             r["speedup"], 1.7, "x", "target", seconds_1=r["seconds_1"], seconds_2=r["seconds_2"]))
+        elif name == "memory":
+            from benchmarks import bench_batch
+
+            r = bench_batch.peak_memory(cohort, workdir / "memory")
+            rows.append(_row("batch_peak_memory", f"peak memory, batch of {r['trials']} trials (process tree)",
+                             r["ours_mb"], r["peer_mb"], "MB", "OpenSim IK of the same trials", better="lower"))
+        elif name == "kb":
+            from benchmarks import bench_kb
+
+            r = bench_kb.run(workdir / "kb")
+            rows.append(_row("kb_query_one_median", "kb query, one body (median)", r["one_median_ms"], None, "ms", "-",
+                             better="lower", p99_ms=r["one_p99_ms"]))
+            rows.append(_row("kb_query_10000", "kb query, 10 000 bodies in one call", r["many_ms"], r["loop_ms"], "ms",
+                             "10 000 one-body calls", better="lower"))
+            rows.append(_row("kb_build_100", "kb build from 100 trials", r["build_s"], None, "s", "-", better="lower"))
+        elif name == "viewer":
+            from benchmarks import bench_viewer
+
+            r = bench_viewer.run(cohort, workdir / "viewer")
+            rows.append(_row("viewer_first_frame", "viewer: time to first rendered frame (headless Chromium)",
+                             r["ours_first_frame_s"], r["peer_first_frame_s"], "s", "bare viser scene",
+                             better="lower"))
+            rows.append(_row("viewer_updates_per_s", "viewer: server-side frame updates per second",
+                             r["ours_updates_per_s"], r["peer_updates_per_s"], "updates/s",
+                             "bare viser: the same node count, raw transforms"))
+        print(f"[bench] {name} done in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+    return rows
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if abs(v) >= 1000:
+        return f"{v:,.0f}"
+    if abs(v) >= 10:
+        return f"{v:.1f}"
+    return f"{v:.3g}"
+
+
+def print_table(rows: list[dict]) -> None:
+    w = max(len(r["what"]) for r in rows)
+    print(f"{'measurement':<{w}}  {'project':>12}  {'peer':>12}  {'ratio':>7}  unit      peer")
+    for r in rows:
+        print(f"{r['what']:<{w}}  {_fmt(r['project']):>12}  {_fmt(r['peer']):>12}  {_fmt(r['ratio']):>7}  "
+              f"{r['unit']:<8}  {r['peer_name']}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--only", default=",".join(ROWS), help=f"comma-separated rows of {', '.join(ROWS)}")
+    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results.json")
+    args = ap.parse_args(argv)
+    only = tuple(s.strip() for s in args.only.split(",") if s.strip())
+    bad = set(only) - set(ROWS)
+    if bad:
+        ap.error(f"unknown rows {', '.join(sorted(bad))}; choose from {', '.join(ROWS)}")
+    with tempfile.TemporaryDirectory(prefix="posture-bench-") as tmp:
+        rows = collect(only, Path(tmp))
+    print_table(rows)
+    from posture.atomic import write_json
+
+    write_json(args.out, {r["key"]: r for r in rows})
+    print(f"\nwritten {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,61 @@
+"""fit on a real sit-to-stand trial (AddBiomechanics Subject4, OpenCap markers), personalised from static1.
+
+Subject: 62.6 kg (sum of the body masses of Subject4's optimized_scale_and_markers.osim);
+stature 1.73 m estimated from static1 (acromion height / 0.818 and knee height / 0.285,
+Drillis & Contini ratios): neither README nor .osim states it. Sex is not stated (male assumed).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from posture.angles import joint_angles
+from posture.capture import read_capture
+from posture.fit import fit
+from posture.mot import read_mot
+from posture.scale import personalise
+from posture.seated import seated_mask
+from skeletons import Subject, build_skeleton
+
+from conftest import MOCAP, STATIC1, STS1
+
+SUBJECT = Subject(1.73, 62.6, "male", name="S4")
+IK_MOT = MOCAP / "nimblephysics/data/grf/Subject4/IK/STS1_ik.mot"
+#: the first sit-stand-sit repetition and the start of the next (seated, standing, seated)
+FRAMES = slice(0, 450)
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    skeleton = personalise(build_skeleton(SUBJECT), read_capture(STATIC1))
+    capture = read_capture(STS1).frames(FRAMES.start, FRAMES.stop)
+    motion = fit(capture, skeleton)
+    angles = joint_angles(skeleton, motion)
+    return skeleton, motion, angles, seated_mask(angles)
+
+
+def test_seated_frames_meet_opensim_marker_thresholds(fitted) -> None:
+    _, motion, _, seated = fitted
+    assert seated.sum() > 150 and not seated.all()  # seated frames detected, standing ones rejected
+    r = motion.residuals_m[seated]
+    rms, worst = np.sqrt(np.nanmean(r**2)), np.nanmax(r)
+    assert rms <= 0.02 and worst <= 0.04, (rms, worst)
+    # the OpenCap clusters (thigh, shank, upper arm, forearm) were registered and used
+    assert {"LTHI", "RTIB2", "LUPA", "RFRM"} <= set(motion.marker_labels)
+    assert set(motion.held_joints) == {"neck", "wrist_l", "wrist_r"}  # no head or hand markers
+
+
+@pytest.mark.parametrize("side", ["l", "r"])
+def test_knee_and_hip_flexion_follow_addbiomechanics(fitted, side: str) -> None:
+    skeleton, motion, angles, _ = fitted
+    ik = read_mot(IK_MOT).iloc[FRAMES]
+    model = skeleton.model
+    hip = motion.q[:, model.joints[model.getJointId(f"hip_{side}_flexion")].idx_q]
+    pairs = {
+        "knee": (180.0 - angles[f"knee_{side}_deg"].to_numpy(), np.degrees(ik[f"knee_angle_{side}"].to_numpy())),
+        "hip": (np.degrees(hip), np.degrees(ik[f"hip_flexion_{side}"].to_numpy())),
+    }
+    for name, (ours, theirs) in pairs.items():
+        diff = ours - theirs
+        assert np.corrcoef(ours, theirs)[0, 1] > 0.95, name
+        assert np.sqrt(np.mean((diff - diff.mean()) ** 2)) < 6.0, name  # deg, after the constant offset

@@ -1,0 +1,40 @@
+"""Proof on withheld effects: a known effect injected in the independent ground truth is hidden from
+the diagnosis and recovered; nothing injected, nothing named; head-only data cannot tell."""
+import pytest
+
+from posture.gap.selftest import SNR_MIN, run_case, run_selftest, score
+from posture.gap.simulate import EFFECT_SIZES
+
+BODY_OUTPUTS = {"torso_z", "lower_torso_z", "leg_l_z", "leg_r_z", "apparent_mass"}
+
+
+@pytest.mark.slow
+def test_every_effect_ranked_first_and_null_stays_quiet():
+    # every candidate at two random sizes and seeds, plus two null cases (~14 diagnoses)
+    table = run_selftest(seed=1, n=2, n_freq=12)
+    s = score(table)
+    assert set(table["injected"]) == set(EFFECT_SIZES) | {"none"}
+    assert s["cases_above_noise"] == 12 and (table.loc[table["injected"] != "none", "snr"] >= SNR_MIN).all()
+    assert s["ranked_first_rate"] >= 0.9
+    assert s["null_quiet_rate"] >= 0.9 and s["false_alarm_rate"] <= 0.1
+    assert s["named_rate"] >= 0.8
+    assert s["median_closure"] > 0.2
+    assert s["where_rate"] >= 0.5
+
+
+@pytest.mark.parametrize("effect", ["backrest", "viscera"])
+def test_head_alone_cannot_tell_and_names_the_next_measurement(effect):
+    head = run_case(effect, 0, outputs=("head_z",), n_freq=12)
+    assert head["verdict_effect"] == "none"
+    assert head["identifiable"] is False
+    assert head["next_measurement"] in BODY_OUTPUTS
+    # the refitted base absorbs the effect: nothing closes a real share of the head gap
+    assert head["closure"] < 0.1
+
+
+@pytest.mark.parametrize("effect", ["backrest", "viscera"])
+def test_with_torso_lower_torso_and_legs_the_effect_is_found(effect):
+    full = run_case(effect, 0, outputs=("head_z", "torso_z", "lower_torso_z", "leg_l_z", "leg_r_z"), n_freq=12)
+    assert full["ranked_first"] and full["named"]
+    assert full["identifiable"] is True
+    assert full["closure"] > 0.2
