@@ -101,17 +101,24 @@ def _seated_median(folder: Path, csv_name: str, seated: np.ndarray | None) -> di
     return {c: _number(table.loc[rows, c].median()) for c in cols}
 
 
+def _seated_mask(folder: Path) -> np.ndarray | None:
+    """(T,) True on seated frames, from angles.csv; None without it."""
+    path = folder / "angles.csv"
+    if not path.is_file():
+        return None
+    table = pd.read_csv(path, usecols=lambda c: c == "seated")
+    return table["seated"].to_numpy() > 0.5 if "seated" in table else None
+
+
 def _trial_values(folder: Path, summary: dict[str, Any]) -> dict[str, tuple[str, float]]:
     """Indexed values of one trial; results CSVs fill what summary.json lacks."""
     values: dict[str, tuple[str, float]] = {}
     angles = summary.get("angles_seated_median_deg") or {}
-    seated = None
-    if (folder / "angles.csv").is_file():
-        table = pd.read_csv(folder / "angles.csv")
-        seated = table["seated"].to_numpy() > 0.5 if "seated" in table else None
-        if len(angles) < len(ANGLE_NAMES):
-            medians = _seated_median(folder, "angles.csv", seated)
-            angles = {**{n: medians.get(c) for n, c in zip(ANGLE_NAMES, ANGLE_COLUMNS)}, **angles}
+    fallback = len(angles) < len(ANGLE_NAMES) or not all(summary.get(k) for k, _, _ in SEATED_MEDIANS)
+    seated = _seated_mask(folder) if fallback else None
+    if len(angles) < len(ANGLE_NAMES):
+        medians = _seated_median(folder, "angles.csv", seated)
+        angles = {**{n: medians.get(c) for n, c in zip(ANGLE_NAMES, ANGLE_COLUMNS)}, **angles}
     for name, col in zip(ANGLE_NAMES, ANGLE_COLUMNS):
         values[col] = ("angle", _number(angles.get(name)))
     for key, csv_name, kind in SEATED_MEDIANS:

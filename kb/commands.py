@@ -76,7 +76,10 @@ def run(args: argparse.Namespace) -> int:
     base = kb.open(args.kb)
     if args.kb_command == "query":
         d = base.query(stature_m=args.stature, mass_kg=args.mass, sex=args.sex).to_dict(0)
-        print(json.dumps(json_safe(d), indent=2)) if args.json else _print_query(d)
+        if args.json:
+            print(json.dumps(json_safe(d), indent=2))
+        else:
+            _print_query(d)
     elif args.kb_command == "population":
         bodies = kb.read_anthropometry(args.anthropometry, sex=args.sex)
         table, counts = kb.accommodation(base, bodies, source=args.comfort_source)

@@ -85,6 +85,9 @@ def read_c3d(path: Path, timeout_s: float) -> RawCapture:
     if status != "ok":
         raise CaptureError(f"{path.name}: not a readable C3D file ({fields}). Check it is a C3D file and "
                            "export it again from the capture software.")
+    if not fields["rate_hz"] > 0:
+        raise CaptureError(f"{path.name}: no point rate (header and POINT:RATE say {fields['rate_hz']:g} Hz). "
+                           "Set POINT:RATE in Mokka or export the file again with its rate.")
     positions = fields["positions"]
     notes: list[str] = []
     n_points = positions.shape[1]

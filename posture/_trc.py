@@ -147,7 +147,11 @@ def opensim_family(markerset: str) -> bool:
 
 def format_trc(name: str, labels: list[str] | tuple[str, ...], positions_mm: np.ndarray, rate_hz: float,
                first_frame: int = 1) -> str:
-    """The text of a TRC file (mm, tab-separated, empty cells where missing)."""
+    """The text of a TRC file (mm, tab-separated, ``NaN`` where missing).
+
+    ``NaN`` rather than empty cells: OpenSim 4.6's TRC reader drops empty cells at the end of a row
+    and then rejects the row.
+    """
     n_frames, n_markers = positions_mm.shape[:2]
     lines = [
         f"PathFileType\t4\t(X/Y/Z)\t{name}",
@@ -161,5 +165,5 @@ def format_trc(name: str, labels: list[str] | tuple[str, ...], positions_mm: np.
     values = positions_mm.reshape(n_frames, 3 * n_markers).tolist()
     for f, row in enumerate(values):  # plain % formatting: faster here than numpy or pandas writers
         lines.append("\t".join([str(first_frame + f), f"{f / rate_hz:.8g}",
-                                *["" if v != v else "%.6f" % v for v in row]]))  # v != v: NaN -> empty cell
+                                *["NaN" if v != v else "%.6f" % v for v in row]]))
     return "\n".join(lines) + "\n"

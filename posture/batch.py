@@ -28,6 +28,9 @@ from skeletons.types import Subject
 
 from .atomic import write_csv, write_json
 
+__all__ = ["REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "SUMMARY_COLUMNS", "BatchError", "Trial", "read_manifest",
+           "file_sha256", "fingerprint", "is_finished", "run_trial", "run_batch"]
+
 REQUIRED_COLUMNS = ("capture", "subject", "stature_m", "mass_kg", "sex")
 OPTIONAL_COLUMNS = ("static", "grf")
 SUMMARY_COLUMNS = ("trial", "subject", "capture", "status", "error", "runtime_s",
@@ -100,7 +103,7 @@ def read_manifest(path: str | Path) -> list[Trial]:
                          f"A manifest needs {', '.join(REQUIRED_COLUMNS)} (optional: {', '.join(OPTIONAL_COLUMNS)}).")
     if table.empty:
         raise BatchError(f"{path}: the manifest has no trials. Add one row per capture file.")
-    base = path.parent
+    base = path.resolve().parent  # absolute: workers on other machines or folders see the same paths
     trials = [_trial_of_row(base, path, i, row) for i, row in enumerate(table.to_dict("records"))]
     return _unique_names(path, trials)
 
@@ -258,7 +261,7 @@ def run_batch(
     if int(workers) < 1:
         raise BatchError(f"--workers {workers}: needs at least 1 worker. Pass --workers 1 or more.")
     options = dict(options or {})
-    out_dir = Path(out_dir)
+    out_dir = Path(out_dir).resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
     order = [t.name for t in trials]
     records: dict[str, dict[str, Any]] = {}

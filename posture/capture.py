@@ -214,7 +214,7 @@ OPENSIM_AXES = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
 def write_trc(path: str | os.PathLike, capture: Capture, *, opensim_axes: bool = False) -> Path:
-    """Write ``capture`` as a TRC file (mm, empty cells where missing), atomically.
+    """Write ``capture`` as a TRC file (mm, ``NaN`` where missing), atomically.
 
     Axes are the project's (z up) unless ``opensim_axes``: then x forward, y up, z right, as
     OpenSim models expect. Read a z-up file back with ``read_capture(path, up_axis="z")`` to keep

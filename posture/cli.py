@@ -15,6 +15,7 @@ import importlib
 import importlib.util
 import sys
 import traceback
+from pathlib import Path
 
 #: subcommand -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -32,17 +33,24 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+def _exists(module: str) -> bool:
+    """Whether ``module`` exists, without importing its parent package (kb imports scipy)."""
+    top, *rest = module.split(".")
+    spec = importlib.util.find_spec(top)
+    if spec is None:
+        return False
+    if not rest:
+        return True
+    for folder in spec.submodule_search_locations or ():
+        path = Path(folder, *rest[:-1])
+        if (path / f"{rest[-1]}.py").is_file() or (path / rest[-1] / "__init__.py").is_file():
+            return True
+    return False
+
+
 def _available() -> dict[str, tuple[str, str]]:
     """The subcommands whose module exists in this checkout."""
-    out = {}
-    for name, (mod, help_) in COMMANDS.items():
-        try:
-            spec = importlib.util.find_spec(mod)
-        except ModuleNotFoundError:
-            spec = None
-        if spec is not None:
-            out[name] = (mod, help_)
-    return out
+    return {name: entry for name, entry in COMMANDS.items() if _exists(entry[0])}
 
 
 def build_parser(command: str | None) -> argparse.ArgumentParser:

@@ -44,11 +44,17 @@ ROBUST_SCALE_M = {"huber": 0.02, "cauchy": 0.03}
 REGISTRATION_FRAMES = 20
 #: an extra marker moving more than this (std, m) on its best segment is not used
 REGISTRATION_MAX_STD_M = 0.03
+#: an extra marker of unknown segment farther than this from every bone is not on the body, m
+REGISTRATION_MAX_DISTANCE_M = 0.15
 #: weight of the distance to a segment's bone when choosing an extra marker's segment
 #: (m of motion per m of distance): breaks ties when nothing moves (static trials)
 AXIS_DISTANCE_WEIGHT = 0.05
 #: relative singular value below which a direction of the marker Jacobian is unobservable
 NULL_TOLERANCE = 1e-6
+#: a tracked frame whose RMS exceeds RETRY_FACTOR x the previous one + RETRY_MARGIN_M is
+#: refitted with Levenberg-Marquardt from the previous frame (Gauss-Newton diverged)
+RETRY_FACTOR = 2.0
+RETRY_MARGIN_M = 0.01
 #: a frame has converged when the last step moved no marker by more than this, m
 TOLERANCE_M = 1e-3
 #: a joint is held when an unobservable direction has more than this fraction of its energy in it
@@ -119,6 +125,12 @@ def _positions_and_jacobian(model, data, q, ms: MarkerSet, with_jacobian: bool =
     S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = P[:, 2], -P[:, 1], P[:, 0]
     J = (J6[:3] - S @ J6[3:]) * ms.support
     return P, J
+
+
+def _rms(r: np.ndarray) -> float:
+    """RMS of the present (finite) residuals, m; inf when none."""
+    r = r[np.isfinite(r)]
+    return float(np.sqrt(np.mean(r**2))) if r.size else np.inf
 
 
 def _solve_spd(A: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -320,14 +332,18 @@ def fit_frames(skeleton: Skeleton, ms: MarkerSet, X: np.ndarray, *, robust: str 
     prior[:6] = 0.0
     if in_null.any():
         q, _, _ = solver.solve(q, X[first], present[first], damping=1e-2, max_iter=60, decay=0.7)
-    previous = q
+    previous, last_rms = q, np.inf
     for t in range(T):
         if enough[t]:
             # warm start: constant-velocity prediction from the two previous frames
             guess = pin.integrate(model, q, pin.difference(model, previous, q))
             np.clip(guess[7:], solver.lo, solver.hi, out=guess[7:])
-            previous = q
-            q, R[t], conv[t] = solver.solve(guess, X[t], present[t])
+            q_new, r, conv[t] = solver.solve(guess, X[t], present[t])
+            rms = _rms(r)
+            if not rms <= RETRY_FACTOR * last_rms + RETRY_MARGIN_M:  # diverged: safe, slower retry
+                q_new, r, conv[t] = solver.levenberg_marquardt(q, X[t], present[t], max_iter=50)
+                rms = _rms(r)
+            previous, q, R[t], last_rms = q, q_new, r, rms
         else:
             R[t] = solver.residuals(q, X[t], present[t])
         Q[t] = q
@@ -403,7 +419,10 @@ def register_markers(skeleton: Skeleton, q: np.ndarray, X: np.ndarray, labels, s
         if label in segments:
             s = SEGMENTS.index(segments[label])
         else:  # the segment it moves with, the nearest bone breaking ties (a static trial)
-            s = int(np.argmin(std + AXIS_DISTANCE_WEIGHT * _axis_distance(bones, np.median(loc, axis=0))))
+            distance = _axis_distance(bones, np.median(loc, axis=0))
+            s = int(np.argmin(std + AXIS_DISTANCE_WEIGHT * distance))
+            if distance[s] > REGISTRATION_MAX_DISTANCE_M:  # not on the body (a wheelchair marker)
+                continue
         if std[s] <= REGISTRATION_MAX_STD_M:
             out[label] = (SEGMENTS[s], np.median(loc[:, s], axis=0), float(std[s]))
     return out

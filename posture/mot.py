@@ -118,6 +118,11 @@ def write_mot(path: str | os.PathLike, table: pd.DataFrame, *, in_degrees: bool 
         "endheader",
         "\t".join(str(c) for c in out.columns),
     ]
-    values = out.to_numpy(dtype=float)
+    try:
+        values = out.to_numpy(dtype=float)
+    except (TypeError, ValueError):
+        bad = [c for c in out.columns if not pd.api.types.is_numeric_dtype(out[c])]
+        raise CaptureError(f"{path.name}: column(s) {', '.join(map(str, bad[:5]))} are not numbers; a .mot holds "
+                           "numbers only. Drop or convert them first.") from None
     body = "\n".join("\t".join(f"{v:.10g}" for v in row) for row in values)
     return write_text(path, "\n".join(lines) + "\n" + body + ("\n" if len(values) else ""))

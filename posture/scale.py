@@ -21,7 +21,8 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from skeletons.anthropometry import SEGMENTS
-from skeletons.build import SCALE_RANGE, build_from_tables, build_skeleton, read_landmarks
+from skeletons.build import SCALE_RANGE, build_from_tables, build_skeleton
+from skeletons.landmarks import read_landmarks
 from skeletons.errors import FitError, SkeletonError
 from skeletons.skeleton import Skeleton
 from skeletons.types import Subject

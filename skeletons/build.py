@@ -25,12 +25,11 @@ import pandas as pd
 import pinocchio as pin
 
 from .anthropometry import SEGMENTS, segment_table
-from .datafiles import data_path
+from .landmarks import SIDES, expand_side as _expand, read_landmarks
 from .errors import SkeletonError
 from .skeleton import Skeleton
 from .types import Subject
 
-SIDES = ("l", "r")
 #: direction of each segment's long axis from its proximal joint (standing reference posture)
 _AXIS = {"pelvis": (0, 0, 1), "lumbar": (0, 0, 1), "thorax": (0, 0, 1), "head": (0, 0, 1), "foot": (1, 0, 0)}
 _LIMB_AXIS = (0, 0, -1)
@@ -101,10 +100,6 @@ def _side_of(segment: str) -> str | None:
     return segment[-1] if segment[-2:] in ("_l", "_r") else None
 
 
-def _expand(text: str, side: str) -> str:
-    return text.replace("{S}", side.upper()).replace("{s}", side)
-
-
 def _mirror_axis(axis: Sequence[float], side: str | None) -> np.ndarray:
     a = np.asarray(axis, float)
     return a * np.array([-1.0, 1.0, -1.0]) if side == "r" else a
@@ -113,22 +108,6 @@ def _mirror_axis(axis: Sequence[float], side: str | None) -> np.ndarray:
 def _mirror_point(p: Sequence[float], side: str | None) -> np.ndarray:
     p = np.asarray(p, float)
     return p * np.array([1.0, -1.0, 1.0]) if side == "r" else p
-
-
-def read_landmarks() -> pd.DataFrame:
-    """``data/markers/landmarks.csv`` with the {S}/{s} rows expanded per side (side column added)."""
-    table = pd.read_csv(data_path("markers", "landmarks.csv"), skiprows=1)
-    rows = []
-    for row in table.to_dict("records"):
-        sided = "{S}" in row["name"] or "{s}" in row["name"]
-        for side in SIDES if sided else (None,):
-            r = dict(row)
-            if side is not None:
-                r["name"], r["segment"] = _expand(r["name"], side), _expand(r["segment"], side)
-                r["y_h"] = -r["y_h"] if side == "r" else r["y_h"]
-            r["side"] = side
-            rows.append(r)
-    return pd.DataFrame(rows)
 
 
 def _axis(segment: str) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 Also measures the per-file cost of the guard (printed with ``pytest -s``)."""
 import ctypes
+import multiprocessing
 import time
 from pathlib import Path
 
@@ -33,6 +34,21 @@ def test_hang_is_stopped_by_the_timeout():
 def test_library_exception_comes_back_as_text(tmp_path):
     status, message = run_guarded(read_c3d_fields, str(tmp_path / "missing.c3d"), where=HERE)
     assert status == "error" and message.split(":")[0] in ("OSError", "RuntimeError", "FileNotFoundError")
+
+
+def _guarded_abs(queue):
+    queue.put(run_guarded(abs, -5, where=HERE))
+
+
+def test_works_inside_a_daemonic_worker():
+    """dask and multiprocessing.Pool workers are daemonic; multiprocessing would refuse them children."""
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    worker = ctx.Process(target=_guarded_abs, args=(queue,), daemon=True)
+    worker.start()
+    assert queue.get(timeout=30) == ("ok", 5)
+    worker.join(timeout=10)
+    assert worker.exitcode == 0
 
 
 def test_guard_overhead_per_file():

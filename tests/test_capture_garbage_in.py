@@ -3,12 +3,14 @@ naming the file and the fix; never a traceback, also through the CLI."""
 import shutil
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 from conftest import MOCAP, STS1
-from posture.capture import read_capture
+from posture.capture import CaptureWarning, read_capture
 from skeletons.errors import CaptureError
 
 PIG = MOCAP / "BTKData/Input/C3DSamples/PiG/PiG_Motion-FlatFoot-Full.c3d"
@@ -134,3 +136,20 @@ def test_cli_bad_files_one_line_each_exit_2(tmp_path):
     assert lines[0].startswith("posture: empty.trc: the file is empty")
     assert lines[1].startswith("posture: noise.c3d: ")
     assert lines[2].startswith("posture: bad_parameter_section.c3d: corrupt parameter section")
+
+
+@settings(max_examples=20, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(src=st.sampled_from([EB015, MOCAP / "BTKData/Input/TRCSamples/Anto.trc"]), cut=st.floats(0.0, 1.0),
+       flips=st.lists(st.tuples(st.floats(0.0, 1.0), st.integers(0, 255)), max_size=20))
+def test_any_cut_or_corruption_reads_or_fails_cleanly(tmp_path, src, cut, flips):
+    data = bytearray(src.read_bytes())
+    for where, value in flips:
+        data[int(where * (len(data) - 1))] = value
+    p = tmp_path / f"mangled{src.suffix}"
+    p.write_bytes(bytes(data[: max(1, int(cut * len(data)))]))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", CaptureWarning)
+            read_capture(p, timeout_s=20)
+    except CaptureError as exc:
+        assert str(exc).startswith("mangled") and exc.__class__ is CaptureError

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from conftest import STS1
+from conftest import MOCAP, STS1
 from posture.capture import read_capture, write_c3d, write_trc
 from posture.types import Capture
 
@@ -67,3 +67,17 @@ def test_trc_in_opensim_axes_is_y_up_and_reads_back(tmp_path):
     original = STS1.read_text().splitlines()[6].split("\t")[2:5]   # AddBiomechanics writes OpenSim axes too
     written = path.read_text().splitlines()[6].split("\t")[2:5]
     np.testing.assert_allclose([float(v) for v in written], [1000 * float(v) for v in original], atol=1e-6)
+
+
+def test_written_trc_opens_in_opensim(tmp_path):
+    """OpenSim's own TRC reader takes the file (it rejects empty trailing cells: NaN is written)."""
+    osim = pytest.importorskip("opensim")
+    c = read_capture(MOCAP / "BTKData/Input/TRCSamples/Gait.trc")  # 45 % missing
+    table = osim.TimeSeriesTableVec3(str(write_trc(tmp_path / "gait.trc", c, opensim_axes=True)))
+    assert (table.getNumRows(), table.getNumColumns()) == (c.n_frames, c.n_markers)
+    assert list(table.getColumnLabels()) == list(c.labels)
+    row = table.getRowAtIndex(200)
+    for j in range(c.n_markers):
+        x, y, z = (row[j].get(k) for k in range(3))
+        expected = c.positions_m[200, j] * 1000
+        np.testing.assert_allclose([x, z, y], [expected[0], -expected[1], expected[2]], atol=1e-6)

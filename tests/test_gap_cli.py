@@ -12,7 +12,7 @@ from posture.gap.simulate import draw_truth, simulate_measurement
 def measured(tmp_path_factory):
     rng = np.random.default_rng(3)
     table = simulate_measurement(draw_truth(rng, "backrest", 5.5), rng, freq_hz=np.geomspace(0.8, 20, 12),
-                                 accel_rms_ms2=(0.5,), outputs=("head_z", "torso_z", "apparent_mass"))
+                                 accel_rms_ms2=(0.25, 0.5, 1.0), outputs=("head_z", "torso_z", "apparent_mass"))
     path = tmp_path_factory.mktemp("gap") / "measured.csv"
     table.to_csv(path, index=False)
     return path

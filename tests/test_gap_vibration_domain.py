@@ -7,9 +7,9 @@ import pandas as pd
 import pytest
 
 from posture.gap.simulate import draw_truth, simulate_measurement, truth_response
-from posture.gap.vibration_domain import (BASE_PARAMS, ELEMENTS, NOMINAL_LINKS, NOMINAL_MASS_KG, OUTPUTS,
-                                          body_masses, check_measurement, read_measurement, summarise,
-                                          vibration_case)
+from posture.gap.vibration_domain import (BASE_PARAMS, BODY, ELEMENTS, OUTPUTS, base_body, check_measurement,
+                                          read_measurement, summarise, vibration_case)
+from posture.vibration import FiveDOF
 from skeletons.errors import GapError
 
 FREQ = np.geomspace(0.8, 20.0, 10)
@@ -24,14 +24,13 @@ def _table(effect=None, *, accel=(0.5,), outputs=("head_z", "apparent_mass"), re
 
 def _domain_x(truth, effect):
     """Domain parameters equal to the truth's, written from the truth's modal parameters."""
-    m = body_masses(truth.mass_kg)
+    m = truth.masses
     upper = m["head"] + m["torso"] + m["lower_torso"]
     ref = {"neck": m["head"], "spine": m["torso"], "hip": m["leg_l"], "foot": m["leg_l"], "seat": upper}
-    scale = truth.mass_kg / NOMINAL_MASS_KG
+    nominal = base_body(truth.stature_m, truth.mass_kg).elements
     k = {e: ref[e] * (2 * math.pi * truth.elements[e][0]) ** 2 for e in ELEMENTS}
     c = {e: 2 * truth.elements[e][1] * math.sqrt(k[e] * ref[e]) for e in ELEMENTS}
-    x = [math.log(k[e] / (NOMINAL_LINKS[e][0] * scale)) for e in ELEMENTS]
-    x += [math.log(c[e] / (NOMINAL_LINKS[e][1] * scale)) for e in ELEMENTS]
+    x = [math.log(k[e] / nominal[e][0]) for e in ELEMENTS] + [math.log(c[e] / nominal[e][1]) for e in ELEMENTS]
     s = truth.size
     if effect == "viscera":
         x += [s, truth.extra["viscera_hz"], 0.2]
@@ -56,6 +55,16 @@ def test_augmentations_agree_with_the_independent_truth_matrices(effect):
             np.testing.assert_allclose(got[out], want[out], rtol=1e-9, atol=1e-12, err_msg=out)
 
 
+def test_base_model_is_the_project_five_dof_model():
+    _, table = _table()
+    case = vibration_case(check_measurement(table))
+    model = FiveDOF.for_subject(1.75, 75.0, "male")
+    r = case.curves("base_refit", np.zeros(len(BASE_PARAMS)), 0, FREQ)
+    np.testing.assert_allclose(np.stack([r[f"{d}_z"] for d in BODY], axis=1), model.transmissibility(FREQ), rtol=1e-9)
+    # apparent mass as a seat-pan force plate measures it (the feet rest on the floor)
+    np.testing.assert_allclose(r["apparent_mass"], model.apparent_mass(FREQ, through=["seat"]), rtol=1e-9)
+
+
 def test_base_model_resonances_and_static_apparent_mass():
     _, table = _table()
     case = vibration_case(check_measurement(table))
@@ -63,8 +72,8 @@ def test_base_model_resonances_and_static_apparent_mass():
     r = case.curves("base_refit", np.zeros(len(BASE_PARAMS)), 0, f)
     assert 3.5 < f[np.argmax(np.abs(r["head_z"]))] < 6.0  # the seated body's primary resonance near 4-5 Hz
     assert abs(r["head_z"][0]) == pytest.approx(1.0, abs=0.02)  # rigid at low frequency
-    # at 0.5 Hz the seat carries a share of the body mass, in phase
-    assert 30 < r["apparent_mass"][0].real < 75 and abs(r["apparent_mass"][0].imag) < 2
+    # at 0.5 Hz the seat pan carries most of the body, in phase; the floor carries the rest
+    assert 45 < r["apparent_mass"][0].real < 75 and abs(r["apparent_mass"][0].imag) < 2
 
 
 def test_noise_floor_from_repeats_and_from_roughness():
@@ -122,4 +131,4 @@ def test_minimal_csv_defaults_to_head_transmissibility(tmp_path):
     assert set(table["output"]) == {"head_z"}
     case = vibration_case(table)
     assert case.problem.labels["measured"] == ("head_z",)
-    assert any("assumed 75 kg" in n for n in case.notes)
+    assert any("no mass_kg column: assumed 75" in n for n in case.notes)

@@ -69,10 +69,10 @@ def test_digital_weighting_meets_iso8041_tolerances(table, fs_hz):
         expected = np.abs(iso2631.weighting_response(w, f_all))
         lo, hi = iso2631.iso8041_tolerance(f_all, w)
         params = iso2631.weighting_params(w)
-        settle_s = 8 * iso2631.slowest_time_constant_s(params)
+        settle_s = 8 * iso2631.slowest_time_constant_s(params)  # transient below e^-8 (Wf at 4 Hz is -80 dB)
         ratio = []
         for f in f_all:
-            cycles = max(2, int(np.ceil(0.25 * f)))
+            cycles = max(1, int(np.ceil(0.25 * f)))  # whole cycles: the window r.m.s. is exact
             t = np.arange(int(round((settle_s + cycles / f) * fs_hz))) / fs_hz
             aw = iso2631.weight_signal(np.sin(2 * np.pi * f * t), fs_hz, params)
             tail = aw[-int(round(cycles / f * fs_hz)):]
@@ -90,3 +90,39 @@ def test_tolerance_bands_follow_iso8041_table5():
     np.testing.assert_allclose(lo, [0.0, 0.79, 0.89, 0.89, 0.79, 0.0])
     lo_f, _ = iso2631.iso8041_tolerance(np.array([0.2]), "Wf")
     assert lo_f[0] == pytest.approx(0.89)
+
+
+def _naive_bilinear_gain(weighting: str, fs_hz: float, f_hz: np.ndarray) -> np.ndarray:
+    """|W| of each analogue section mapped by scipy.signal.bilinear without pre-warping."""
+    from scipy import signal
+
+    p = iso2631.weighting_params(weighting)
+    w = {k: 2 * np.pi * p[f"f{k}_Hz"] for k in range(1, 7)}
+    sections = [([1.0, 0.0, 0.0], [1.0, w[1] / p["Q1"], w[1] ** 2]), ([w[2] ** 2], [1.0, w[2] / p["Q2"], w[2] ** 2])]
+    if np.isfinite(w[4]):
+        b = [p["K"] / w[3], p["K"]] if np.isfinite(w[3]) else [p["K"]]
+        sections.append((b, [1 / w[4] ** 2, 1 / (p["Q4"] * w[4]), 1.0]))
+    if np.isfinite(w[5]):
+        g = (w[5] / w[6]) ** 2
+        sections.append(([g / w[5] ** 2, g / (p["Q5"] * w[5]), g], [1 / w[6] ** 2, 1 / (p["Q6"] * w[6]), 1.0]))
+    gain = np.ones_like(f_hz)
+    for b, a in sections:
+        bz, az = signal.bilinear(b, a, fs=fs_hz)
+        gain = gain * np.abs(signal.freqz(bz, az, worN=f_hz, fs=fs_hz)[1])
+    return gain
+
+
+def test_naive_bilinear_reproduces_the_documented_error_and_ours_does_not_have_it():
+    table = read_reference("bilinear_error_wk_wd.csv")
+    freq_cols = [c for c in table.columns if c.startswith("err_pct_at_")]
+    f_all = np.array([float(c.removeprefix("err_pct_at_").removesuffix("Hz")) for c in freq_cols])
+    for _, row in table.iterrows():
+        fs = float(row["fs_Hz"])
+        ok = f_all < fs / 2
+        f = f_all[ok]
+        analytic = np.abs(iso2631.weighting_response(row["weighting"], f))
+        naive = 100 * (_naive_bilinear_gain(row["weighting"], fs, f) / analytic - 1)
+        documented = np.array([float(row[c]) for c, keep in zip(freq_cols, ok) if keep])
+        np.testing.assert_allclose(naive, documented, atol=0.02)
+    # the documented failure case: Wk at 400 Hz sampling is 22 % low at 80 Hz with a naive bilinear
+    assert _naive_bilinear_gain("Wk", 400.0, np.array([80.0]))[0] / abs(iso2631.weighting_response("Wk", [80.0])[0]) < 0.8

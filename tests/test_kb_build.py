@@ -7,7 +7,6 @@ import signal
 import sqlite3
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -129,20 +128,26 @@ def test_a_build_killed_half_way_leaves_the_old_database_answering(tmp_path):
     out = tmp_path / "kb.sqlite"
     kb.build([tmp_path / "old"], out)
     before = kb.open(out).query(stature_m=1.70, mass_kg=68.0, sex="male").mean.copy()
-    big = cohort_bodies(80, seed=9)
-    big["name"] = [f"N{i:03d}" for i in range(len(big))]
-    write_cohort(tmp_path / "new", big, trials=1)
-    code = f"import kb; kb.build([{str(tmp_path / 'new')!r}], {str(out)!r})"
-    proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT)
-    deadline = time.monotonic() + 30
-    while not list(tmp_path.glob(".kb.*.tmp.sqlite")) and time.monotonic() < deadline:
-        time.sleep(0.01)
-    time.sleep(0.2)  # let it insert trials into the temporary copy
-    still_running = proc.poll() is None
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    assert still_running, "the build finished before it could be killed; make the cohort larger"
-    assert list(tmp_path.glob(".kb.*.tmp.sqlite")), "the kill should have left the temporary copy"
+    new = cohort_bodies(12, seed=9)
+    new["name"] = [f"N{i:03d}" for i in range(len(new))]
+    write_cohort(tmp_path / "new", new, trials=1)
+    # the child announces when every new trial is inserted and the models are being fitted, then is killed there
+    code = (
+        "import sys, time; import kb; b = sys.modules['kb.build']\n"
+        "def fit_models(con):\n"
+        "    print('fitting', flush=True); time.sleep(60)\n"
+        "b.fit_models = fit_models\n"
+        f"b.build([{str(tmp_path / 'new')!r}], {str(out)!r})\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "fitting"
+        assert len(list(tmp_path.glob(".kb.*.tmp.sqlite"))) == 1  # the build works on a temporary copy
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        proc.stdout.close()
+    assert proc.returncode == -signal.SIGKILL
     assert count(out, "trials") == 8
     after = kb.open(out).query(stature_m=1.70, mass_kg=68.0, sex="male").mean
     np.testing.assert_array_equal(after, before)

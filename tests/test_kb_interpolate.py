@@ -40,6 +40,8 @@ def test_loso_error_against_the_known_truth_is_below_the_noise(cohort_kb):
     assert 0.5 < vs_measured.loc[angles, "rmse"].mean() < 1.0
     assert vs_truth.loc["torque_l5s1_nm", "rmse"] < NOISE["torque_l5s1_nm"] / np.sqrt(TRIALS)
     assert set(vs_truth.columns) >= {"method", "sex_mode", "mae", "max_abs", "bias"}
+    # the truth's sex effect is an additive offset: the measured choice is mostly sex as a factor
+    assert (vs_truth.loc[angles, "sex_mode"] == "factor").mean() >= 0.75
 
 
 def test_prediction_at_a_measured_subject_reproduces_it_within_its_noise(cohort_kb):

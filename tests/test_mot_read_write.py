@@ -72,6 +72,9 @@ def test_bad_mot_gives_clean_error(tmp_path, text, message):
         read_mot(p)
 
 
-def test_write_mot_needs_time_first(tmp_path):
+def test_write_mot_needs_time_first_and_numbers(tmp_path):
     with pytest.raises(CaptureError, match="needs 'time'"):
         write_mot(tmp_path / "x.mot", pd.DataFrame({"a": [1.0]}))
+    with pytest.raises(CaptureError, match=r"x\.mot: column\(s\) side are not numbers"):
+        write_mot(tmp_path / "x.mot", pd.DataFrame({"time": [0.0], "side": ["left"]}))
+    assert not (tmp_path / "x.mot").exists()

@@ -53,6 +53,17 @@ def test_time_response_agrees_with_the_frequency_response():
     np.testing.assert_allclose(steady, np.abs(model.transmissibility([f])[0]), rtol=5e-3)
 
 
+def test_modal_time_response_agrees_with_lsim():
+    from scipy import signal
+
+    model = FiveDOF.default()
+    rng = np.random.default_rng(4)
+    t = np.arange(3000) / 200.0
+    a = np.convolve(rng.standard_normal(t.size), np.ones(5) / 5, mode="same") + 0.3  # non-zero start
+    _, expected, _ = signal.lsim(model.state_space(), a, t)
+    np.testing.assert_allclose(model.time_response(t, a), expected, atol=1e-9)
+
+
 def test_hips_share_one_parameter_and_with_params_changes_both_legs():
     model = FiveDOF.default()
     assert [lk.k for lk in model.links].count("k3") == 2

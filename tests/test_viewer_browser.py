@@ -141,14 +141,17 @@ def test_stature_slider_changes_the_posture(viewer, browser) -> None:
     page, session, _ = open_session(viewer, browser)
     try:
         page.get_by_role("tab", name="Knowledge base").click()
-        head_before = np.array(session.manikin.nodes["head"].position)
-        stature = page.get_by_text("Stature (m)")
-        stature.wait_for(timeout=10_000)
-        field = page.locator("div", has=stature).locator("input").last
-        field.fill("1.95")
-        field.press("Enter")
-        assert wait_for(lambda: session.manikin.skeleton.subject.stature_m == pytest.approx(1.95))
-        assert np.array(session.manikin.nodes["head"].position)[2] > head_before[2] + 0.05
+        def head_above_pelvis_m() -> float:
+            nodes = session.manikin.nodes
+            return float(np.array(nodes["head"].position)[2] - np.array(nodes["pelvis"].position)[2])
+
+        before = head_above_pelvis_m()  # the 1.80 m subject of the trial
+        thumb = page.locator('[role=slider][aria-valuemin="1.4"][aria-valuemax="2.1"]')  # the stature slider
+        thumb.focus()
+        thumb.press("End")  # to the tallest body, 2.10 m
+        assert wait_for(lambda: session.manikin.skeleton.subject.stature_m == pytest.approx(2.10))
+        # 0.30 m taller: the neck joint (C7) rises by the trunk's share of stature (~0.3) -> ~0.09 m
+        assert head_above_pelvis_m() - before == pytest.approx(0.09, abs=0.03)
         assert "neutral seated posture" in session.panels.kb.info.content
     finally:
         page.close()

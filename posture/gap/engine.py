@@ -267,7 +267,7 @@ def diagnose(problem: Problem, *, n_boot: int = 400, seed: int = 0) -> Diagnosis
             closure_ci=(float(np.quantile(cl, 0.025)), float(np.quantile(cl, 0.975))),
             criterion=crit[name], params={p: float(v) for p, v in zip(names, values)},
         ))
-    ranking.sort(key=lambda f: f.heldout_z2)
+    ranking.sort(key=lambda f: f.heldout_error)
 
     # 1. noise floor and gap; 2. where
     base_full = problem.base.residual(fits[BASE])

@@ -34,7 +34,7 @@ def _true_output(truth, freq_hz: np.ndarray, outputs: tuple[str, ...]) -> str | 
     """The measured output whose log magnitude the injected effect changes most."""
     if truth.effect is None:
         return None
-    none = type(truth)(truth.mass_kg, truth.elements, None, 0.0, truth.extra)
+    none = truth.without_effect()
     mid = float(np.exp(np.mean(np.log(ACCEL_RMS_MS2))))
     change = dict.fromkeys(outputs, 0.0)
     for a in ACCEL_RMS_MS2:

@@ -15,12 +15,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from .vibration_domain import OUTPUTS, body_masses
+from .vibration_domain import OUTPUTS, base_body
 
 H, T, L, LL, LR, V, CU, P, A = range(9)
-#: truth element frequencies (Hz) and damping ratios, each on its reference mass
-TRUTH_ELEMENTS = {"neck": (16.0, 0.30), "spine": (10.0, 0.55), "hip": (12.0, 0.60),
-                  "foot": (8.0, 0.55), "seat": (4.5, 0.50)}
 SUBJECT_SPREAD = 0.10  # log-normal spread of each element frequency and damping ratio between subjects
 HEAD_INERTIA_PER_KG = 0.09 ** 2  # head pitch inertia / head mass, m^2
 HEAD_SENSOR_HEIGHT_M = 0.12
@@ -37,37 +34,60 @@ EFFECT_SIZES = {
 }
 
 
+def _reference_masses(m5: dict[str, float]) -> dict[str, float]:
+    """The mass each element's natural frequency refers to."""
+    upper = m5["head"] + m5["torso"] + m5["lower_torso"]
+    return {"neck": m5["head"], "spine": m5["torso"], "hip": m5["leg_l"], "foot": m5["leg_l"], "seat": upper}
+
+
 @dataclass(frozen=True)
 class Truth:
-    """One simulated body: element frequencies and damping ratios, and the switched-on effect."""
+    """One simulated body: masses, element frequencies (Hz) and damping ratios, the switched-on effect."""
 
-    mass_kg: float
+    masses: dict[str, float]
     elements: dict[str, tuple[float, float]]
     effect: str | None = None
     size: float = 0.0
     extra: dict[str, float] = field(default_factory=dict)
+    stature_m: float = 1.75
+
+    @property
+    def mass_kg(self) -> float:
+        return float(sum(self.masses.values()))
+
+    def without_effect(self) -> Truth:
+        return Truth(self.masses, self.elements, None, 0.0, self.extra, self.stature_m)
 
 
 def draw_truth(rng: np.random.Generator, effect: str | None, size: float | None = None,
-               mass_kg: float = 75.0) -> Truth:
-    """A random subject with ``effect`` at ``size`` (drawn in its range when None)."""
-    elements = {n: (f * math.exp(rng.normal(0, SUBJECT_SPREAD)), z * math.exp(rng.normal(0, SUBJECT_SPREAD)))
-                for n, (f, z) in TRUTH_ELEMENTS.items()}
+               stature_m: float = 1.75, mass_kg: float = 75.0) -> Truth:
+    """A random subject with ``effect`` at ``size`` (drawn in its range when None).
+
+    The typical body is the project's default 5-DOF model of that stature and mass, re-expressed
+    as element frequencies and damping ratios; each subject spreads around it.
+    """
+    body = base_body(stature_m, mass_kg)
+    ref = _reference_masses(dict(body.masses))
+    elements = {}
+    for n, (k, c) in body.elements.items():
+        f = math.sqrt(k / ref[n]) / (2 * math.pi)
+        z = c / (2 * math.sqrt(k * ref[n]))
+        elements[n] = (f * math.exp(rng.normal(0, SUBJECT_SPREAD)), z * math.exp(rng.normal(0, SUBJECT_SPREAD)))
     extra = {"viscera_hz": float(rng.uniform(8.0, 12.0)), "pitch_hz": float(rng.uniform(2.0, 4.0)),
              "wheel_hz": float(rng.uniform(4.0, 8.0)), "cushion_kg": float(rng.uniform(2.0, 4.0))}
     if effect is None:
-        return Truth(mass_kg, elements, None, 0.0, extra)
+        return Truth(dict(body.masses), elements, None, 0.0, extra, stature_m)
     lo, hi = EFFECT_SIZES[effect][1]
-    return Truth(mass_kg, elements, effect, float(rng.uniform(lo, hi) if size is None else size), extra)
+    return Truth(dict(body.masses), elements, effect, float(rng.uniform(lo, hi) if size is None else size),
+                 extra, stature_m)
 
 
 def _matrices(truth: Truth, accel_rms_ms2: float, accel_mid_ms2: float):
     """(M, C, K, c_ground, k_ground, keep, seat_rows) of the 9-coordinate truth at one magnitude."""
-    m5 = body_masses(truth.mass_kg)
+    m5 = truth.masses
     mass = np.zeros(9)
     mass[[H, T, L, LL, LR]] = [m5["head"], m5["torso"], m5["lower_torso"], m5["leg_l"], m5["leg_r"]]
-    upper = m5["head"] + m5["torso"] + m5["lower_torso"]
-    ref = {"neck": m5["head"], "spine": m5["torso"], "hip": m5["leg_l"], "foot": m5["leg_l"], "seat": upper}
+    ref = _reference_masses(m5)
     kel = {}
     for n, (f, z) in truth.elements.items():
         k = ref[n] * (2 * math.pi * f) ** 2
@@ -174,7 +194,7 @@ def truth_response(truth: Truth, freq_hz: np.ndarray, accel_rms_ms2: float,
 
 def simulate_measurement(truth: Truth, rng: np.random.Generator, *, freq_hz: np.ndarray,
                          accel_rms_ms2: tuple[float, ...], outputs: tuple[str, ...], repeats: int = 3,
-                         noise: float = 0.03, stature_m: float = 1.75) -> pd.DataFrame:
+                         noise: float = 0.03) -> pd.DataFrame:
     """A noisy long-form measurement table (the CSV the diagnosis reads) from ``truth``.
 
     Noise is log-normal on the magnitude (sd ``noise``) and normal on the phase (``noise`` rad),
@@ -195,14 +215,14 @@ def simulate_measurement(truth: Truth, rng: np.random.Generator, *, freq_hz: np.
                     "repeat": rep,
                     "magnitude": np.abs(t) * np.exp(rng.normal(0, noise, len(t))),
                     "phase_deg": np.rad2deg(np.angle(t) + rng.normal(0, noise, len(t))),
-                    "stature_m": stature_m, "mass_kg": truth.mass_kg}))
+                    "stature_m": truth.stature_m, "mass_kg": truth.mass_kg}))
     return pd.concat(frames, ignore_index=True)
 
 
 def effect_snr(truth: Truth, *, freq_hz: np.ndarray, accel_rms_ms2: tuple[float, ...],
                outputs: tuple[str, ...], sigma: float) -> float:
     """RMS change the effect makes to the log magnitudes, in noise sigmas of the averaged curve."""
-    none = Truth(truth.mass_kg, truth.elements, None, 0.0, truth.extra)
+    none = truth.without_effect()
     mid = math.exp(float(np.mean(np.log(accel_rms_ms2))))
     d = []
     for a in accel_rms_ms2:

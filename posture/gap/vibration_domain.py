@@ -26,23 +26,20 @@ import pandas as pd
 
 from skeletons.errors import GapError
 
+from posture.vibration import FiveDOF
+
 from .engine import BASE, Candidate, Problem
 
 #: outputs of a measurement (seat-to-body transmissibilities and the seat apparent mass)
 OUTPUTS = ("head_z", "torso_z", "lower_torso_z", "leg_l_z", "leg_r_z", "head_x", "apparent_mass")
 MEASUREMENT_COLUMNS = ("frequency_hz", "magnitude", "phase_deg", "output", "condition", "accel_rms_ms2",
-                       "stature_m", "mass_kg")
+                       "stature_m", "mass_kg", "sex")
 BODY = ("head", "torso", "lower_torso", "leg_l", "leg_r")
-#: body-mass fractions carried by each lumped mass (head-neck, thorax with arms, abdomen-pelvis, thigh+shank)
-MASS_FRACTIONS = {"head": 0.07, "torso": 0.36, "lower_torso": 0.27, "leg_l": 0.12, "leg_r": 0.12}
-#: nominal links for a 75 kg body (k N/m, c N s/m): resonances near 4-5 Hz (upper body) and 12-15 Hz (legs)
-NOMINAL_LINKS = {"neck": (60e3, 400.0), "spine": (100e3, 2000.0), "hip": (50e3, 900.0),
-                 "foot": (20e3, 500.0), "seat": (45e3, 1800.0)}
-NOMINAL_MASS_KG = 75.0
-DEFAULT_MASS_KG = 75.0
-LINK_TOPOLOGY = {"neck": [("head", "torso")], "spine": [("torso", "lower_torso")],
-                 "hip": [("lower_torso", "leg_l"), ("lower_torso", "leg_r")],
-                 "foot": [("leg_l", "base"), ("leg_r", "base")], "seat": [("lower_torso", "base")]}
+#: each element of the base model and its (stiffness, damping) parameters in ``posture.vibration.FiveDOF``
+#: (k5/c5 follow k4/c4: the legs are symmetric)
+ELEMENT_PARAMS = {"neck": ("k1", "c1"), "spine": ("k2", "c2"), "hip": ("k3", "c3"), "foot": ("k4", "c4"),
+                  "seat": ("k6", "c6")}
+DEFAULT_BODY = (1.75, 75.0, "male")  # stature_m, mass_kg, sex when the measurement does not say
 SOFTENING_LINKS = ("spine", "hip", "seat")
 REFIT_FACTOR = 4.0  # the refit may scale each k and c by 1/4 ... 4
 HEAD_GYRATION_M = 0.08  # head radius of gyration about the neck pivot (pitch candidate)
@@ -56,16 +53,25 @@ DISCREPANCY_CENTRES = 6
 DISCREPANCY_SCALE = 0.3  # prior sd of the discrepancy weights (log magnitude)
 
 
-def body_masses(mass_kg: float) -> dict[str, float]:
-    """Lumped masses (kg) of the 5-DOF model for a body of ``mass_kg``."""
-    return {k: f * mass_kg for k, f in MASS_FRACTIONS.items()}
+@dataclass(frozen=True)
+class BaseBody:
+    """The project's 5-DOF model of one body: masses (kg) and element (k N/m, c N s/m) values."""
+
+    masses: Mapping[str, float]
+    elements: Mapping[str, tuple[float, float]]
+
+
+def base_body(stature_m: float, mass_kg: float, sex: str = "male") -> BaseBody:
+    """Masses from the subject's segments and the default k, c of ``posture.vibration.FiveDOF``."""
+    model = FiveDOF.for_subject(stature_m, mass_kg, sex)
+    return BaseBody(dict(model.masses), {e: (model.params[k], model.params[c]) for e, (k, c) in ELEMENT_PARAMS.items()})
 
 
 #: the base links as data: (element, node a, node b); deformation = z_a - z_b, node "base" = seat/floor
 BASE_LINKS = (("neck", "head", "torso"), ("spine", "torso", "lower_torso"), ("hip", "lower_torso", "leg_l"),
               ("hip", "lower_torso", "leg_r"), ("foot", "leg_l", "base"), ("foot", "leg_r", "base"),
               ("seat", "lower_torso", "base"))
-ELEMENTS = tuple(NOMINAL_LINKS)
+ELEMENTS = tuple(ELEMENT_PARAMS)
 _ELEMENT_OF_LINK = np.array([ELEMENTS.index(e) for e, _, _ in BASE_LINKS])
 _NECK, _SEAT = 0, len(BASE_LINKS) - 1
 _HEAD, _TORSO, _LOWER = BODY.index("head"), BODY.index("torso"), BODY.index("lower_torso")
@@ -198,7 +204,7 @@ EFFECTS: dict[str, tuple[Callable, tuple[str, ...], list, list, list, list]] = {
     "hands_wheel": (_hands_wheel, ("arm_fraction", "log10_k_wheel_n_per_m", "log10_c_wheel_ns_per_m"),
                     [0.03, 2.5, 1.5], [0.01, 1.0, 0.5], [0.35, 5.5, 4.0], [[0.15, 4.0, 2.5]]),
 }
-BASE_PARAMS = tuple(f"log_{q}_{n}" for q in ("k", "c") for n in NOMINAL_LINKS)
+BASE_PARAMS = tuple(f"log_{q}_{n}" for q in ("k", "c") for n in ELEMENTS)
 
 
 # --- measurement --------------------------------------------------------------------------------
@@ -249,13 +255,14 @@ def check_measurement(table: pd.DataFrame, *, where: str = "measurement") -> pd.
             t[col] = default
     t["condition"] = t["condition"].astype(str)
     t["accel_rms_ms2"] = pd.to_numeric(t["accel_rms_ms2"], errors="coerce")
-    if "mass_kg" in t:
-        mass = pd.to_numeric(t["mass_kg"], errors="coerce").dropna().unique()
-        if len(mass) > 1:
-            raise GapError(f"{where}: several mass_kg values ({', '.join(map(str, mass))}); "
-                           "the diagnosis is per subject. Split the file by subject.")
-        if len(mass) == 1 and not 30 <= mass[0] <= 250:
-            raise GapError(f"{where}: mass_kg={mass[0]} is outside 30-250 kg. Mass is in kilograms.")
+    for col in ("stature_m", "mass_kg"):
+        if col in t:
+            values = pd.to_numeric(t[col], errors="coerce").dropna().unique()
+            if len(values) > 1:
+                raise GapError(f"{where}: several {col} values ({', '.join(map(str, values))}); "
+                               "the diagnosis is per subject. Split the file by subject.")
+    if "mass_kg" in t and t["mass_kg"].notna().any() and not 30 <= float(t["mass_kg"].dropna().iloc[0]) <= 250:
+        raise GapError(f"{where}: mass_kg={t['mass_kg'].dropna().iloc[0]} is outside 30-250 kg. Mass is in kilograms.")
     return t
 
 
@@ -304,7 +311,7 @@ class VibrationCase:
     freq_hz: np.ndarray  # (F,) union grid
     conditions: tuple[str, ...]
     accel_ratio: np.ndarray  # (C,) a_rms / geometric mean, 1 when unknown
-    masses: Mapping[str, float]
+    body: BaseBody
     problem: Problem
     notes: tuple[str, ...]
 
@@ -313,20 +320,15 @@ class VibrationCase:
         """Responses (B, outputs, F) of model ``name`` (``base_refit`` or an effect), parameter rows xs (B, P)."""
         xs = np.atleast_2d(xs)
         nb = len(ELEMENTS)
-        scale = self.body_mass_kg / NOMINAL_MASS_KG
-        k_nom = np.array([NOMINAL_LINKS[e][0] for e in ELEMENTS])[_ELEMENT_OF_LINK] * scale
-        c_nom = np.array([NOMINAL_LINKS[e][1] for e in ELEMENTS])[_ELEMENT_OF_LINK] * scale
+        k_nom = np.array([self.body.elements[e][0] for e in ELEMENTS])[_ELEMENT_OF_LINK]
+        c_nom = np.array([self.body.elements[e][1] for e in ELEMENTS])[_ELEMENT_OF_LINK]
         k = k_nom * np.exp(xs[:, :nb][:, _ELEMENT_OF_LINK])
         c = c_nom * np.exp(xs[:, nb:2 * nb][:, _ELEMENT_OF_LINK])
-        m = np.repeat(np.array([[self.masses[d] for d in BODY]]), len(xs), axis=0)
+        m = np.repeat(np.array([[self.body.masses[d] for d in BODY]]), len(xs), axis=0)
         gains = None
         if name != BASE:
             k, c, m, gains = EFFECTS[name][0](k, c, m, xs[:, 2 * nb:], self.accel_ratio[condition])
         return respond(STRUCTURES[name], k, c, m, self.freq_hz if freq_hz is None else freq_hz, gains)
-
-    @property
-    def body_mass_kg(self) -> float:
-        return float(sum(self.masses.values())) / sum(MASS_FRACTIONS.values())
 
     def curves(self, name: str, x: np.ndarray, condition: int = 0,
                freq_hz: np.ndarray | None = None) -> dict[str, np.ndarray]:
@@ -363,10 +365,14 @@ def vibration_case(table: pd.DataFrame, *, effects: tuple[str, ...] | None = Non
         ratio = accel / math.exp(float(np.mean(np.log(accel))))
     else:
         ratio = np.ones(len(conditions))
-    mass = pd.to_numeric(table["mass_kg"], errors="coerce").dropna() if "mass_kg" in table else pd.Series([], dtype=float)
-    if mass.empty:
-        notes.append(f"no mass_kg column: assumed {DEFAULT_MASS_KG:.0f} kg")
-    masses = body_masses(float(mass.iloc[0]) if len(mass) else DEFAULT_MASS_KG)
+    body = []
+    for col, default in zip(("stature_m", "mass_kg"), DEFAULT_BODY):
+        v = pd.to_numeric(table[col], errors="coerce").dropna() if col in table else pd.Series([], dtype=float)
+        body.append(float(v.iloc[0]) if len(v) else default)
+        if not len(v):
+            notes.append(f"no {col} column: assumed {default:g}")
+    sex = str(table["sex"].iloc[0]) if "sex" in table else DEFAULT_BODY[2]
+    notes.append(f"base model: posture.vibration.FiveDOF for {body[0]:g} m, {body[1]:g} kg, {sex}")
     ci, oi, fi = _rows_index(rows, freq, conditions)
     has_phase = "phase_rad" in rows and rows["phase_rad"].notna().any()
     phase_rows = np.flatnonzero(rows["phase_rad"].notna().to_numpy()) if has_phase else np.array([], int)
@@ -439,7 +445,7 @@ def vibration_case(table: pd.DataFrame, *, effects: tuple[str, ...] | None = Non
             return {o: np.log(np.abs(out[o]) + DETECTION_FLOOR) for o in unmeasured}
         return predict
 
-    nb = 2 * len(NOMINAL_LINKS)
+    nb = 2 * len(ELEMENTS)
     lim = math.log(REFIT_FACTOR)
     base = Candidate(BASE, BASE_PARAMS, np.zeros(nb), np.full(nb, -lim), np.full(nb, lim),
                      _single(residuals_for(BASE)), predict_for(BASE), residuals=residuals_for(BASE))
@@ -459,6 +465,6 @@ def vibration_case(table: pd.DataFrame, *, effects: tuple[str, ...] | None = Non
         unmeasured_sigma=float(np.sqrt(np.mean(sigma ** 2))) if unmeasured else 0.0,
         labels={"measured": measured, "unmeasured": unmeasured},
     )
-    case = VibrationCase(rows, freq, conditions, ratio, masses, problem, tuple(notes))
+    case = VibrationCase(rows, freq, conditions, ratio, base_body(body[0], body[1], sex), problem, tuple(notes))
     case_box["case"] = case
     return case

@@ -18,7 +18,7 @@ from scipy import optimize
 
 from skeletons.errors import VibrationError
 
-from .model import BASE, LumpedModel, parameter_matrices, response_of
+from .model import BASE, LumpedModel, parameter_matrices
 
 #: octave band edges (Hz) of the residual report
 DEFAULT_BANDS_HZ: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0)

@@ -1,0 +1,50 @@
+"""fit on the bundled captures of other vendors and marker sets: it runs and the residuals are sensible.
+
+Subjects are not given with these files: stature and mass are stated per case (gait2354:
+subject01 of the OpenSim tutorial, 1.80 m / 72.6 kg; the others assumed). The thresholds are
+the measured values plus a margin; the wheelchair trial has no pelvis or leg markers and only
+3 anatomical landmarks (STRN, LELB, RELB), so its legs are held and its residuals are larger.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from posture.capture import read_capture
+from posture.fit import fit
+from posture.scale import personalise
+from skeletons import Subject, build_skeleton
+
+from conftest import MOCAP
+
+GAIT2354 = MOCAP / "opensim-models/Pipelines/Gait2354_Simbody"
+PIG = MOCAP / "BTKData/Input/C3DSamples/PiG"
+RACING = MOCAP / "kineticstoolkit/data"
+
+CASES = {
+    # name: (motion, static or None, subject, read options, frames, rms limit m, held joints expected)
+    "gait2354": (GAIT2354 / "subject01_walk1.trc", GAIT2354 / "subject01_static.trc",
+                 Subject(1.80, 72.6, "male"), {}, 151, 0.035, {"wrist_l", "wrist_r"}),
+    "plug-in-gait": (PIG / "PiG_Motion-FlatFoot-Full.c3d", PIG / "PiG_Calibration-FlatFoot-Full.c3d",
+                     Subject(1.70, 65.0, "male"), {}, 150, 0.02, set()),
+    "motion-analysis": (MOCAP / "BTKData/Input/TRCSamples/Gait.trc", None, Subject(1.75, 70.0, "male"), {}, 200,
+                        0.045, {"neck", "wrist_l", "wrist_r"}),
+    "wheelchair": (RACING / "kinematics_racing_propulsion.c3d", RACING / "kinematics_racing_static.c3d",
+                   Subject(1.75, 70.0, "male"), {"up_axis": "y"}, 200, 0.08, {"hip_l", "knee_r", "ankle_l"}),
+}
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")
+@pytest.mark.parametrize("name", CASES)
+def test_fit_runs_with_sensible_residuals(name: str) -> None:
+    motion_path, static_path, subject, options, frames, rms_limit, held = CASES[name]
+    skeleton = build_skeleton(subject)
+    if static_path is not None:
+        skeleton = personalise(skeleton, read_capture(static_path, **options))
+    capture = read_capture(motion_path, **options)
+    capture = capture.frames(0, min(frames, capture.n_frames))
+    motion = fit(capture, skeleton)
+    rms = np.sqrt(np.nanmean(motion.residuals_m**2))
+    assert rms <= rms_limit, rms
+    assert motion.q.shape == (capture.n_frames, skeleton.model.nq) and np.isfinite(motion.q).all()
+    assert held <= set(motion.held_joints)
