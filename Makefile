@@ -41,7 +41,7 @@ demo: install
 	$(VENV)/bin/posture demo --out $(OUT)
 
 test: install-test
-	$(PY) -m pytest -n $(JOBS) -q
+	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -n $(JOBS) -q
 
 bench: $(VENV)/.installed-bench chromium
 	$(PY) benchmarks/run.py

@@ -306,13 +306,18 @@ def _lost_record(t: Trial, out_dir: Path, exc: BaseException) -> dict[str, Any]:
 
 def _run_pool(workers: int, trial_fn: TrialFn, todo: list[Trial], out_dir: Path,
               options: Mapping[str, Any], done: Callable[[dict[str, Any]], None]) -> None:
-    with ProcessPoolExecutor(max_workers=min(workers, len(todo))) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)))
+    try:
         futures = {pool.submit(run_trial, trial_fn, t, out_dir / t.name, options): t for t in todo}
         for fut in as_completed(futures):
             try:
                 done(fut.result())
             except Exception as exc:  # BrokenProcessPool: report the trial, keep the others' results
                 done(_lost_record(futures[fut], out_dir, exc))
+    except BaseException:  # Ctrl-C: do not wait for queued trials; --resume picks them up
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _run_dask(address: str, trial_fn: TrialFn, todo: list[Trial], out_dir: Path,
@@ -328,7 +333,7 @@ def _run_dask(address: str, trial_fn: TrialFn, todo: list[Trial], out_dir: Path,
         raise BatchError(f"--scheduler {address}: cannot connect ({type(exc).__name__}: {exc}). "
                          "Check the address (tcp://host:8786) and that the scheduler is running.") from None
     try:
-        futures = {client.submit(run_trial, trial_fn, t, out_dir / t.name, options, pure=False, key=f"trial-{t.name}-{id(t)}"): t
+        futures = {client.submit(run_trial, trial_fn, t, out_dir / t.name, options, pure=False): t
                    for t in todo}
         for fut in dask_completed(list(futures), loop=client.loop):
             try:

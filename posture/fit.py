@@ -3,7 +3,10 @@
 Each frame solves the weighted least-squares problem of OpenSim's IK,
 ``min_q sum_i w_i |x_i - x_i(q)|^2 + sum_held p^2 (q_j - q0_j)^2``, by damped Gauss-Newton
 with Pinocchio's analytic joint Jacobians, warm-started from the previous frame and clamped to
-the joint limits. The point Jacobian of every marker comes from one
+the joint limits (a joint at a limit that the step pushes further out is fixed for that step).
+A frame whose residual jumps (Gauss-Newton diverged) is refitted by Levenberg-Marquardt, as
+is the first frame, started from the neutral seated and the standing posture placed rigidly
+on the markers. The point Jacobian of every marker comes from one
 ``computeJointJacobians`` call: the world-frame spatial columns ``(v_k, w_k)`` give
 ``v_k + w_k x p_i`` for each marker ``i`` the degree of freedom ``k`` supports, computed for all
 markers at once (no per-marker Python loop).
@@ -11,7 +14,8 @@ markers at once (no per-marker Python loop).
 Markers the skeleton does not carry (clusters, regression joint centres, unknown labels) are
 registered: the first frames are fitted with the landmark markers, each extra marker's
 constant position in its segment frame is taken as the median over those frames (segment from
-the marker registry, otherwise the segment on which the marker moves least), and the whole
+the marker registry, otherwise the segment on which the marker moves least, the nearest bone
+breaking ties; a marker far from every bone, e.g. on a wheelchair, is left out), and the whole
 trial is fitted again with every marker.
 
 Degrees of freedom the markers cannot determine (null space of the stacked marker Jacobian,
@@ -72,15 +76,8 @@ class MarkerSet:
     joint: np.ndarray  # (M,) int, parent joint id of each marker
     offset: np.ndarray  # (M, 3) m, in the parent joint's frame
     support: np.ndarray  # (M, 1, nv) float 0/1: does DOF k move marker i
-    bodies: np.ndarray  # (B,) unique joint ids
+    bodies: tuple[int, ...]  # (B,) unique joint ids, Python ints (indexing data.oMi)
     body_index: np.ndarray  # (M,) index into bodies
-
-    @property
-    def bodies_list(self) -> list[int]:
-        return self._bodies_list
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "_bodies_list", [int(b) for b in self.bodies])
 
 
 def marker_set(skeleton: Skeleton, placements: Mapping[str, tuple[int, np.ndarray]]) -> MarkerSet:
@@ -96,7 +93,7 @@ def marker_set(skeleton: Skeleton, placements: Mapping[str, tuple[int, np.ndarra
                 jm = model.joints[s]
                 support[i, 0, jm.idx_v: jm.idx_v + jm.nv] = 1.0
     bodies, body_index = np.unique(joint, return_inverse=True)
-    return MarkerSet(labels, joint, offset, support, bodies, body_index)
+    return MarkerSet(labels, joint, offset, support, tuple(int(b) for b in bodies), body_index)
 
 
 def skeleton_placements(skeleton: Skeleton, labels) -> dict[str, tuple[int, np.ndarray]]:
@@ -114,7 +111,7 @@ def _positions_and_jacobian(model, data, q, ms: MarkerSet, with_jacobian: bool =
     else:
         pin.forwardKinematics(model, data, q)
     oMi = data.oMi
-    H = np.array([oMi[b].homogeneous for b in ms.bodies_list])[ms.body_index]
+    H = np.array([oMi[b].homogeneous for b in ms.bodies])[ms.body_index]
     P = np.einsum("mij,mj->mi", H[:, :3, :3], ms.offset) + H[:, :3, 3]
     if not with_jacobian:
         return P, None

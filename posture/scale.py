@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -93,7 +94,8 @@ def personalise(skeleton: Skeleton, static_capture: Capture, *, fit_scale: bool 
     frames = _static_frames(static_capture, STATIC_FRAMES)
     idx = {l: i for i, l in enumerate(static_capture.labels)}
     X = static_capture.positions_m[frames][:, [idx[l] for l in known]]
-    with np.errstate(all="ignore"):
+    with warnings.catch_warnings():  # a marker absent from every chosen frame stays NaN (weight 0)
+        warnings.simplefilter("ignore", RuntimeWarning)
         mean_frame = np.nanmean(X, axis=0)[None]
     factors = np.ones(len(SCALE_KINDS))
     if fit_scale:

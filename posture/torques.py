@@ -228,28 +228,34 @@ def joint_torques(skeleton, motion: Motion, *, grf: str | os.PathLike | pd.DataF
             measured = _assign_plates(plates, t, data, feet)
         if measured:
             joints = [feet[s] for s in measured]
-            fext = external_forces(model, data, joints, *(np.array([m[k] for m in measured.values()]) for k in ("force", "point", "moment")))
+            wrench = (np.array([m[k] for m in measured.values()]) for k in ("force", "point", "moment"))
+            fext = external_forces(model, data, joints, *wrench)
             h = pin.rnea(model, data, q[t], v[t], a[t], fext)
         else:
             h = pin.rnea(model, data, q[t], v[t], a[t])
         sol = solver.solve(model, data, q[t], h, active=~on_seat | seated[t])
         tau[t] = sol.tau
-        row = {"time_s": motion.time_s[t]}
         grouped = group_forces(names, sol.forces, sol.points)
-        grouped.update({f"foot_{s}": (m["force"], m["point"]) for s, m in measured.items()})
-        if plates is not None:
+        if plates is not None:  # measured feet: the plates' force and centre of pressure (0 when unloaded)
             for s in ("l", "r"):
-                grouped.setdefault(f"foot_{s}", (np.zeros(3), data.oMi[feet[s]].translation.copy()))
-        for name, (f, p) in grouped.items():
-            row.update({f"{name}_f{ax}_n": f[i] for i, ax in enumerate("xyz")})
-            row.update({f"{name}_p{ax}_m": p[i] for i, ax in enumerate("xyz")})
-        row["residual_n"] = sol.residual_n
-        rows.append(row)
+                m = measured.get(s)
+                grouped[f"foot_{s}"] = (m["force"], m["point"]) if m else (np.zeros(3), data.oMi[feet[s]].translation.copy())
+        rows.append(_contact_row(motion.time_s[t], grouped, sol.residual_n))
     torques = pd.DataFrame(tau, columns=torque_columns(model))
     torques.insert(0, "time_s", motion.time_s)
     torques["torque_l5s1_nm"] = tau[:, _l5s1_dof(skeleton)]
     contacts = pd.DataFrame(rows)
     return torques, contacts
+
+
+def _contact_row(time_s: float, grouped: dict[str, tuple[np.ndarray, np.ndarray]], residual_n: float) -> dict[str, float]:
+    """One contacts.csv row: force (N) and point (m) of each contact, lab frame."""
+    row = {"time_s": time_s}
+    for name, (f, p) in grouped.items():
+        row.update({f"{name}_f{ax}_n": f[i] for i, ax in enumerate("xyz")})
+        row.update({f"{name}_p{ax}_m": p[i] for i, ax in enumerate("xyz")})
+    row["residual_n"] = residual_n
+    return row
 
 
 def _assign_plates(plates: list[dict], t: int, data: pin.Data, feet: dict[str, int]) -> dict[str, dict[str, np.ndarray]]:

@@ -41,6 +41,14 @@ def test_standing_height_is_stature(skeleton) -> None:
     assert jc["hip_l"][1] > 0 > jc["hip_r"][1]  # y left
 
 
+@pytest.mark.parametrize("sex", ["female", "male"])
+def test_chinese_skeleton_has_its_stature_and_mass(sex: str) -> None:
+    sk = build_skeleton(Subject(1.70, 62.0, sex, population="chinese"))
+    jc = sk.joint_centres(pin.neutral(sk.model))
+    assert jc["head_vertex"][2] - jc["toe_l"][2] == pytest.approx(1.70, rel=0.03)
+    assert sum(i.mass for i in sk.model.inertias) == pytest.approx(62.0)
+
+
 def test_neutral_is_seated(skeleton) -> None:
     from posture.angles import angles_at
 

@@ -30,14 +30,14 @@ SELFTEST_COLUMNS = ("seed", "injected", "size", "snr", "ranked_first", "leader",
                     "identifiable", "next_measurement", "where_hit", "closure", "false_alarm")
 
 
-def _true_output(truth, freq_hz: np.ndarray, outputs: tuple[str, ...]) -> str | None:
+def _true_output(truth, freq_hz: np.ndarray, outputs: tuple[str, ...], accel: tuple[float, ...]) -> str | None:
     """The measured output whose log magnitude the injected effect changes most."""
     if truth.effect is None:
         return None
     none = truth.without_effect()
-    mid = float(np.exp(np.mean(np.log(ACCEL_RMS_MS2))))
+    mid = float(np.exp(np.mean(np.log(accel))))
     change = dict.fromkeys(outputs, 0.0)
-    for a in ACCEL_RMS_MS2:
+    for a in accel:
         ra, rb = truth_response(truth, freq_hz, a, mid), truth_response(none, freq_hz, a, mid)
         for o in outputs:
             change[o] += float(np.sum((np.log(np.abs(ra[o]) + 1e-3) - np.log(np.abs(rb[o]) + 1e-3)) ** 2))
@@ -45,20 +45,26 @@ def _true_output(truth, freq_hz: np.ndarray, outputs: tuple[str, ...]) -> str | 
 
 
 def run_case(effect: str | None, seed: int, *, size: float | None = None,
-             outputs: tuple[str, ...] = ALL_OUTPUTS, n_freq: int = 16, n_boot: int = 200) -> dict[str, Any]:
-    """One injection: simulate, diagnose with the effect hidden, score."""
+             outputs: tuple[str, ...] = ALL_OUTPUTS, n_freq: int = 16, n_boot: int = 200,
+             accel_rms_ms2: tuple[float, ...] = ACCEL_RMS_MS2, phase: bool = True) -> dict[str, Any]:
+    """One injection: simulate, diagnose with the effect hidden, score.
+
+    ``accel_rms_ms2``: the excitation magnitudes measured; ``phase``: whether the phase is measured.
+    """
     rng = np.random.default_rng(seed)
     freq = np.geomspace(0.8, 20.0, n_freq)
     truth = draw_truth(rng, effect, size)
-    table = simulate_measurement(truth, rng, freq_hz=freq, accel_rms_ms2=ACCEL_RMS_MS2, outputs=outputs,
+    table = simulate_measurement(truth, rng, freq_hz=freq, accel_rms_ms2=accel_rms_ms2, outputs=outputs,
                                  repeats=REPEATS, noise=NOISE)
+    if not phase:
+        table = table.drop(columns=["phase_deg"])
     case = vibration_case(check_measurement(table, where=f"selftest seed {seed}"))
     d = diagnose(case.problem, n_boot=n_boot, seed=seed)
     named = [f for f in d.ranking if f.effect not in (BASE, DISCREPANCY)]
     leader = named[0]
-    snr = effect_snr(truth, freq_hz=freq, accel_rms_ms2=ACCEL_RMS_MS2, outputs=outputs,
+    snr = effect_snr(truth, freq_hz=freq, accel_rms_ms2=accel_rms_ms2, outputs=outputs,
                      sigma=NOISE / np.sqrt(REPEATS)) if effect else 0.0
-    true_output = _true_output(truth, freq, outputs)
+    true_output = _true_output(truth, freq, outputs, accel_rms_ms2)
     return {
         "seed": seed, "injected": effect or "none", "size": truth.size, "snr": snr,
         "ranked_first": bool(effect is not None and leader.effect == effect), "leader": leader.effect,
