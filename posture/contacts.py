@@ -24,6 +24,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import nnls
 
+from skeletons.errors import SkeletonError
+
 #: friction coefficient of the pyramids (clothing on seat fabric, shoe on floor: 0.5-0.7)
 MU = 0.6
 #: weight of ||f||^2 against ||tau||^2 (N.m per N, squared)
@@ -196,6 +198,9 @@ def seated_sites(skeleton, *, forward: np.ndarray, wheel: bool = False) -> list[
             name, frame_name = contact.replace("{s}", side), anchor.replace("{s}", side)
             fid = skeleton.joint_centre_frames.get(frame_name, None)
             fid = model.getFrameId(frame_name) if fid is None else fid
+            if fid >= model.nframes:
+                raise SkeletonError(f"{skeleton.name}: no frame {frame_name!r} to place the {name} contact on. "
+                                    "Build the skeleton with skeletons.build_skeleton.")
             frame = model.frames[fid]
             off = np.array(offset) * (np.array([1.0, -1.0, 1.0]) if side == "r" else 1.0)
             point = frame.placement.act(h * off)

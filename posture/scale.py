@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from skeletons.anthropometry import SEGMENTS
+from skeletons.anthropometry import SEGMENTS, segment_table
 from skeletons.build import SCALE_RANGE, build_from_tables, build_skeleton
 from skeletons.landmarks import read_landmarks
 from skeletons.errors import FitError, SkeletonError
@@ -118,7 +118,8 @@ def _fit_scale(skeleton: Skeleton, known: list[str], target: np.ndarray) -> np.n
     Only kinds that move one of the static trial's markers (the marker's segment and every
     segment between it and the pelvis) are fitted; a head or hand without markers keeps 1.
     """
-    subject, table, landmarks = skeleton.subject, skeleton.segments, read_landmarks()
+    subject, landmarks = skeleton.subject, read_landmarks()
+    table = segment_table(subject)  # unscaled: the factors are relative to the anthropometry
     model, seg_joint = skeleton.model, segment_joints(skeleton)
     seen = set()
     for label in known:

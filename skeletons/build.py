@@ -6,8 +6,9 @@ Geometry (all frames aligned with the lab at q = 0, standing: x forward, y left,
   at L5/S1, the thorax joint at the xiphoid level (de Leva XYPH), the neck joint at C7/T1,
   the shoulders at the glenohumeral centres. Limbs hang along -z; the foot points along +x.
 - Lengths come from ``segment_table`` (de Leva 1996 or Shan & Bohn 2003), times the
-  segment's personalisation factor ``scale[segment]``; landmark offsets from
-  ``data/markers/landmarks.csv`` (fractions of stature, scaled with their segment).
+  segment's personalisation factor ``scale[segment]``; landmark offsets and the joints'
+  positions (its ``joint_centre`` rows) from ``data/markers/landmarks.csv`` (``skeletons.landmarks``;
+  fractions of stature, scaled with their segment).
 - Every degree of freedom is one revolute joint ``<joint>_<dof>`` so limits are per angle and
   the URDF export is one-to-one. Joint groups put flexion first (ISB order flexion ->
   ab/adduction -> rotation), so their singularity needs 90 deg of ab/adduction, far from a
@@ -73,16 +74,11 @@ JOINT_TABLE: tuple[tuple[str, str, str, tuple[tuple[str, tuple[int, int, int], f
         ("inversion", (-1, 0, 0), -35.0, 35.0, 0.0))),
 )
 
-#: where each joint group sits in its parent: (along parent axis, x_h, y_h, z_h) as in landmarks.csv
-_JOINT_PLACE = {
-    "lumbar": (0.0, -0.020, 0.0, 0.050),  # L5/S1, behind and above the mid hip joint centres
-    "neck": (1.0, 0.0, 0.0, 0.020),  # C7/T1 above the jugular notch level
-    "shoulder_{s}": (1.0, 0.0, 0.100, -0.020),  # glenohumeral centre
-    "hip_{s}": (0.0, 0.0, 0.0504, 0.0),  # Bell 1990 with PW = 0.14 H
-    "elbow_{s}": (1.0, 0.0, 0.0, 0.0),
-    "wrist_{s}": (1.0, 0.0, 0.0, 0.0),
-    "knee_{s}": (1.0, 0.0, 0.0, 0.0),
-    "ankle_{s}": (1.0, 0.0, 0.0, 0.0),
+#: the joint-centre row of landmarks.csv at which each joint group sits in its parent (the
+#: thorax joint ends the lumbar body instead: it sits at the xiphoid level, de Leva's XYPH)
+_JOINT_AT = {
+    "lumbar": "l5s1", "neck": "c7", "shoulder_{s}": "shoulder_{s}", "hip_{s}": "hip_{s}",
+    "elbow_{s}": "elbow_{s}", "wrist_{s}": "wrist_{s}", "knee_{s}": "knee_{s}", "ankle_{s}": "ankle_{s}",
 }
 #: the foot's proximal joint (ankle) sits this far in front of the heel, fraction of foot length
 _ANKLE_FROM_HEEL = 0.20
@@ -96,18 +92,9 @@ def _kind(segment: str) -> str:
     return segment[:-2] if segment[-2:] in ("_l", "_r") else segment
 
 
-def _side_of(segment: str) -> str | None:
-    return segment[-1] if segment[-2:] in ("_l", "_r") else None
-
-
 def _mirror_axis(axis: Sequence[float], side: str | None) -> np.ndarray:
     a = np.asarray(axis, float)
     return a * np.array([-1.0, 1.0, -1.0]) if side == "r" else a
-
-
-def _mirror_point(p: Sequence[float], side: str | None) -> np.ndarray:
-    p = np.asarray(p, float)
-    return p * np.array([1.0, -1.0, 1.0]) if side == "r" else p
 
 
 def _axis(segment: str) -> np.ndarray:
@@ -135,35 +122,35 @@ def _check_scale(scale: Mapping[str, float] | None, where: str) -> dict[str, flo
     return out
 
 
-def _kinematic_lengths(table: pd.DataFrame, h: float) -> dict[str, float]:
+def _kinematic_lengths(table: pd.DataFrame, l5s1_h: float, h: float) -> dict[str, float]:
     """Distance from each segment's proximal joint to its distal joint (or tip), m, unscaled.
 
     The lumbar body spans L5/S1 to the xiphoid level, so it takes the part of de Leva's lower
     trunk above L5/S1; the pelvis keeps its full length for its landmarks.
     """
     lengths = table["length_m"].to_dict()
-    lengths["lumbar"] = lengths["pelvis"] + lengths["lumbar"] - _JOINT_PLACE["lumbar"][3] * h
+    lengths["lumbar"] = lengths["pelvis"] + lengths["lumbar"] - l5s1_h * h
     return lengths
 
 
-def _com(segment: str, rows: Mapping[str, Mapping[str, float]], h: float) -> np.ndarray:
+def _com(segment: str, rows: Mapping[str, Mapping[str, float]], l5s1_h: float, h: float) -> np.ndarray:
     """COM in the segment frame, unscaled (de Leva distance from the proximal end)."""
     kind, com = _kind(segment), float(rows[segment]["com_m"])
     if kind == "lumbar":  # de Leva middle trunk COM is measured up from the omphalion
-        return np.array([0.0, 0.0, rows["pelvis"]["length_m"] + com - _JOINT_PLACE["lumbar"][3] * h])
+        return np.array([0.0, 0.0, rows["pelvis"]["length_m"] + com - l5s1_h * h])
     if kind == "foot":  # measured from the heel
         length = float(rows[segment]["length_m"])
         return np.array([com - _ANKLE_FROM_HEEL * length, 0.0, -0.5 * _ANKLE_HEIGHT_H * h])
     return _axis(segment) * com
 
 
-def _inertia(segment: str, rows: Mapping[str, Mapping[str, float]], h: float, f: float) -> pin.Inertia:
+def _inertia(segment: str, rows: Mapping[str, Mapping[str, float]], l5s1_h: float, h: float, f: float) -> pin.Inertia:
     row = rows[segment]
     rg = f * np.array([row["rg_sagittal_m"], row["rg_transverse_m"], row["rg_longitudinal_m"]])
     if _kind(segment) == "foot":
         rg = rg[[2, 1, 0]]
     mass = float(row["mass_kg"])
-    return pin.Inertia(mass, f * _com(segment, rows, h), np.diag(mass * rg**2))
+    return pin.Inertia(mass, f * _com(segment, rows, l5s1_h, h), np.diag(mass * rg**2))
 
 
 def _joint_groups() -> list[tuple[str, str, str, tuple]]:
@@ -176,14 +163,6 @@ def _joint_groups() -> list[tuple[str, str, str, tuple]]:
             else:
                 out.append((_expand(name, side), _expand(parent, side), _expand(child, side), dofs, side, name))
     return out
-
-
-def _joint_origin(template: str, parent: str, side: str | None, lengths, h, scale) -> np.ndarray:
-    """Where a joint group sits in its parent's frame, m (the thorax joint ends the lumbar body)."""
-    if template == "thorax":
-        return scale[parent] * np.array([0.0, 0.0, lengths["lumbar"]])
-    along, *off = _JOINT_PLACE[template]
-    return _segment_point(parent, along, _mirror_point(off, side), lengths, h, scale)
 
 
 def build_skeleton(
@@ -227,20 +206,26 @@ def build_from_tables(
     where = subject.name
     scale = _check_scale(scale, where)
     h = subject.stature_m
-    lengths = _kinematic_lengths(table, h)
+    l5s1 = landmarks[landmarks["name"] == "l5s1"]
+    if len(l5s1) != 1 or l5s1["segment"].iloc[0] != "pelvis":
+        raise SkeletonError("landmarks.csv: needs one 'l5s1' joint-centre row on the pelvis. Restore the bundled table.")
+    l5s1_h = float(l5s1["z_h"].iloc[0])
+    lengths = _kinematic_lengths(table, l5s1_h, h)
     rows = table.to_dict("index")
+    points = {r.name: (r.segment, _segment_point(r.segment, r.along, (r.x_h, r.y_h, r.z_h), lengths, h, scale))
+              for r in landmarks.itertuples(index=False)}
 
     model = pin.Model()
     model.name = subject.name
     pelvis = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "pelvis")
     body_joint = {"pelvis": pelvis}
-    model.appendBodyToJoint(pelvis, _inertia("pelvis", rows, h, scale["pelvis"]), pin.SE3.Identity())
+    model.appendBodyToJoint(pelvis, _inertia("pelvis", rows, l5s1_h, h, scale["pelvis"]), pin.SE3.Identity())
     lower, upper, neutral = [-10.0, -10.0, -10.0, -1.0, -1.0, -1.0, -1.0], [10.0] * 3 + [1.0] * 4, {}
     joints: dict[str, tuple[int, ...]] = {}
     joint_segments: dict[str, str] = {}
     for name, parent, child, dofs, side, template in _joint_groups():
         parent_id = body_joint[parent]
-        placement = pin.SE3(np.eye(3), _joint_origin(template, parent, side, lengths, h, scale))
+        placement = pin.SE3(np.eye(3), _joint_origin(template, parent, side, points, lengths, scale))
         idx = []
         for dof, axis, lo, hi, q0 in dofs:
             jid = model.addJoint(parent_id, pin.JointModelRevoluteUnaligned(_mirror_axis(axis, side)), placement, f"{name}_{dof}")
@@ -249,7 +234,7 @@ def build_from_tables(
             upper.append(np.radians(hi))
             neutral[f"{name}_{dof}"] = np.radians(q0)
             parent_id, placement = jid, pin.SE3.Identity()
-        model.appendBodyToJoint(parent_id, _inertia(child, rows, h, scale[child]), pin.SE3.Identity())
+        model.appendBodyToJoint(parent_id, _inertia(child, rows, l5s1_h, h, scale[child]), pin.SE3.Identity())
         body_joint[child] = parent_id
         joints[name], joint_segments[name] = tuple(idx), child
     model.lowerPositionLimit = np.array(lower)
@@ -260,8 +245,7 @@ def build_from_tables(
     marker_frames, centre_frames, marker_segments = {}, {}, {}
     offsets = dict(marker_offsets or {})
     for row in landmarks.itertuples(index=False):
-        seg = row.segment
-        p = _segment_point(seg, row.along, (row.x_h, row.y_h, row.z_h), lengths, h, scale)
+        seg, p = points[row.name]
         if row.kind == "landmark":
             if row.name in offsets:
                 seg, p = offsets.pop(row.name)
@@ -278,10 +262,30 @@ def build_from_tables(
     for jid in range(2, model.njoints):
         q0[model.joints[jid].idx_q] = neutral[model.names[jid]]
     return Skeleton(
-        model=model, subject=subject, segments=table, marker_frames=marker_frames,
+        model=model, subject=subject, segments=_scaled_table(table, scale), marker_frames=marker_frames,
         joint_centre_frames=centre_frames, marker_segments=marker_segments, joints=joints,
         joint_segments=joint_segments, scale=scale, neutral=q0,
     )
+
+
+def _scaled_table(table: pd.DataFrame, scale: Mapping[str, float]) -> pd.DataFrame:
+    """The segment table with lengths, COM distances and radii of gyration times the scale factors."""
+    out = table.copy()
+    factor = pd.Series(scale).reindex(out.index)
+    for col in ("length_m", "com_m", "rg_sagittal_m", "rg_transverse_m", "rg_longitudinal_m"):
+        out[col] = out[col] * factor
+    return out
+
+
+def _joint_origin(template: str, parent: str, side: str | None, points, lengths, scale) -> np.ndarray:
+    """Where a joint group sits in its parent's frame, m: at its joint-centre row of landmarks.csv."""
+    if template == "thorax":
+        return scale[parent] * np.array([0.0, 0.0, lengths["lumbar"]])
+    name = _JOINT_AT[template] if side is None else _expand(_JOINT_AT[template], side)
+    segment, p = points[name]
+    if segment != parent:
+        raise SkeletonError(f"landmarks.csv: joint centre {name!r} is on {segment!r}; the joint's parent is {parent!r}.")
+    return p
 
 
 def _add_frame(model: pin.Model, name: str, segment: str, p: Sequence[float], body_joint: Mapping[str, int], where: str) -> int:

@@ -24,7 +24,8 @@ class Skeleton:
         of freedom, named ``<joint>_<dof>`` (``hip_l_flexion``, ``knee_r_flexion``, ...).
     subject : Subject
     segments : DataFrame
-        ``skeletons.anthropometry.segment_table`` of the subject (unscaled lengths).
+        ``skeletons.anthropometry.segment_table`` of the subject, lengths, COM distances and
+        radii of gyration multiplied by ``scale`` (masses unchanged).
     marker_frames : mapping marker name -> frame id (OP_FRAME on the marker's segment)
     joint_centre_frames : mapping joint-centre name -> frame id (``hip_l``, ``knee_l``, ``c7``, ...)
     marker_segments : mapping marker name -> segment name

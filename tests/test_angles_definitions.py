@@ -93,16 +93,32 @@ def test_included_angles_stay_in_0_180(seed: int) -> None:
         assert 0.0 <= a[name] <= 180.0
 
 
+def _ramp(t: np.ndarray, points: list[tuple[float, float]]) -> np.ndarray:
+    return np.interp(t, [p[0] for p in points], [p[1] for p in points])
+
+
 def test_seated_mask_needs_bent_knees_and_hips_sustained() -> None:
-    t = np.arange(300) / 100.0
-    knee = np.where((t > 1.0) & (t < 2.0), 175.0, 95.0)
-    knee[250:260] = 175.0  # 0.1 s blip: too short to count as standing
-    table = pd.DataFrame({"time_s": t, "knee_l_deg": knee, "knee_r_deg": knee, "trunk_thigh_l_deg": 95.0,
+    t = np.arange(500) / 100.0
+    # sit, stand up over 0.8 s (100 deg/s), stand, sit down again, with a 0.1 s standing blip
+    knee = _ramp(t, [(0, 95), (1.0, 95), (1.8, 175), (2.4, 175), (3.2, 95), (5.0, 95)])
+    knee[450:460] = 175.0
+    hip = _ramp(t, [(0, 95), (1.0, 95), (1.8, 175), (2.4, 175), (3.2, 95), (5.0, 95)])
+    table = pd.DataFrame({"time_s": t, "knee_l_deg": knee, "knee_r_deg": knee, "trunk_thigh_l_deg": hip,
                           "trunk_thigh_r_deg": np.nan})
     mask = seated_mask(table)
-    assert mask[:100].all() and not mask[101:200].any() and mask[200:250].all()
-    assert not mask[250:260].any()  # seated criterion fails on the blip frames themselves
-    table["knee_l_deg"] = 95.0
-    table.loc[120:130, "knee_l_deg"] = 100.0
-    short = seated_mask(table.assign(knee_r_deg=np.where((t > 1.2) & (t < 1.4), 95.0, 175.0), knee_l_deg=np.nan))
-    assert not short.any()  # a 0.2 s dip below 125 deg is not a sitting period
+    assert mask[:95].all() and mask[330:440].all()
+    assert not mask[105:315].any()  # getting up, standing and sitting down are not seated
+    assert not mask[450:460].any()  # the standing blip itself fails the knee criterion
+    # a 0.2 s dip into a seated posture while standing is not a sitting period
+    standing = pd.DataFrame({"time_s": t, "knee_l_deg": np.where((t > 1.2) & (t < 1.4), 95.0, 175.0),
+                             "trunk_thigh_l_deg": 95.0})
+    assert not seated_mask(standing).any()
+
+
+def test_a_driver_with_extended_knees_is_seated() -> None:
+    # driving: knees 130-140 deg (Rebiffe/Porter & Gyi ranges end at 135-138), slow pedal work
+    t = np.arange(600) / 60.0
+    knee = 135.0 + 4.0 * np.sin(2 * np.pi * 0.3 * t)
+    table = pd.DataFrame({"time_s": t, "knee_l_deg": knee, "knee_r_deg": knee - 8.0,
+                          "trunk_thigh_l_deg": 102.0, "trunk_thigh_r_deg": 103.0})
+    assert seated_mask(table).all()

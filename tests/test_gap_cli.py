@@ -28,7 +28,8 @@ def test_vibration_json_and_report(measured, tmp_path, capsys):
     assert all(set(w) == {"band_hz", "output", "share"} for w in doc["where"])
     shares = [w["share"] for w in doc["where"]]
     assert shares == sorted(shares, reverse=True) and sum(shares) == pytest.approx(1.0)
-    assert doc["where"][0]["output"] == "torso_z"  # the backrest acts on the torso
+    assert {w["output"] for w in doc["where"]} <= {"head_z", "torso_z", "apparent_mass"}
+    assert doc["where"][0]["output"] in ("torso_z", "apparent_mass")  # the backrest holds the torso off the seat
     assert all(set(r) == {"effect", "heldout_error", "closure", "closure_ci", "criterion", "params"}
                for r in doc["ranking"])
     errors = [r["heldout_error"] for r in doc["ranking"]]

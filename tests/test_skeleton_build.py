@@ -67,6 +67,8 @@ def test_scale_moves_joints_and_markers() -> None:
     a, b = base.joint_centres(q), longer.joint_centres(q)
     assert np.linalg.norm(b["knee_l"] - b["hip_l"]) == pytest.approx(1.1 * np.linalg.norm(a["knee_l"] - a["hip_l"]))
     assert np.allclose(a["knee_r"], b["knee_r"])
+    assert longer.segments.loc["thigh_l", "length_m"] == pytest.approx(1.1 * base.segments.loc["thigh_l", "length_m"])
+    assert longer.segments["mass_kg"].equals(base.segments["mass_kg"])
     moved = build_skeleton(subject, marker_offsets={"LKNE": ("thigh_l", (0.0, 0.06, -0.40)), "LTHI": ("thigh_l", (0.05, 0.08, -0.2))})
     pos = moved.marker_positions(q)
     assert np.allclose(pos["LTHI"] - moved.joint_centres(q)["hip_l"], (0.05, 0.08, -0.2))

@@ -162,3 +162,12 @@ def test_c3d_force_platforms_read_in_metres_with_cop_on_the_plate():
 def test_c3d_without_platforms_is_a_clear_error():
     with pytest.raises(CaptureError, match="kinematics_racing_static.c3d: the C3D has no force platform data"):
         read_grf(MOCAP / "kineticstoolkit/data/kinematics_racing_static.c3d")
+
+
+def test_steering_wheel_grip_relieves_the_reaching_shoulder(skeleton):
+    motion = static_motion(posture_q(skeleton, **POSTURES["reaching"]), 3)
+    free, _ = joint_torques(skeleton, motion)
+    held, contacts = joint_torques(skeleton, motion, wheel=True)
+    assert {"wheel_l_fz_n", "wheel_r_fx_n"} <= set(contacts.columns)
+    assert contacts["residual_n"].max() < 1e-6
+    assert abs(held["torque_shoulder_r_flexion_nm"].iloc[0]) < 0.5 * abs(free["torque_shoulder_r_flexion_nm"].iloc[0])

@@ -170,3 +170,27 @@ def test_each_browser_has_its_own_playback(viewer, browser) -> None:
         assert b.closed
     finally:
         page_a.close()
+
+
+def test_png_and_mp4_exports_are_rendered_by_the_browser(viewer, browser, tmp_path: Path) -> None:
+    import cv2
+
+    from viewer import export
+
+    page, session, _ = open_session(viewer, browser)
+    try:
+        name, png = export.for_session(session, "png")
+        img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+        assert name == "T1.png" and img.shape == (*export.RENDER_HW, 3)
+        h, w = export.RENDER_HW
+        centre = img[h // 2 - 40:h // 2 + 40, w // 2 - 40:w // 2 + 40].astype(int)
+        assert (np.abs(centre - img[5, 5].astype(int)).max(axis=2) > BACKGROUND_TOL).mean() > 0.4
+        frames, fps = export.trial_frames(session, max_frames=4)
+        assert len(frames) == 4 and fps == pytest.approx(RATE_HZ / 15)
+        assert not np.array_equal(frames[0], frames[2])  # the knees moved between them
+        path = export.write_mp4(tmp_path / "T1.mp4", frames, fps)
+        cap = cv2.VideoCapture(str(path))
+        assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 4
+        cap.release()
+    finally:
+        page.close()

@@ -1,7 +1,6 @@
 """Viewer, server side (no browser): results reading, scene graph, lifecycle, sessions."""
 from __future__ import annotations
 
-import json
 import socket
 import time
 from pathlib import Path
@@ -11,7 +10,8 @@ import pandas as pd
 import pinocchio as pin
 import pytest
 
-from posture.angle_names import ANGLE_COLUMNS, ANGLE_NAMES
+from posture.angles import joint_angles
+from posture.types import Motion
 from posture.atomic import write_csv, write_json
 from skeletons import Subject
 from skeletons.build import build_skeleton
@@ -24,10 +24,10 @@ N_FRAMES = 60
 KNEE_SWING_RAD = 0.4
 
 
-def make_trial(folder: Path, *, n_frames: int = N_FRAMES, seed: int = 0) -> Path:
-    """A processed-trial folder (docs/results.md) of a synthetic motion of SUBJECT's skeleton."""
+def make_trial(folder: Path, *, n_frames: int = N_FRAMES, seed: int = 0, subject: Subject = SUBJECT) -> Path:
+    """A processed-trial folder (docs/results.md) of a synthetic motion of a subject's skeleton."""
     rng = np.random.default_rng(seed)
-    sk = build_skeleton(SUBJECT)
+    sk = build_skeleton(subject)
     q = np.tile(sk.neutral_q(), (n_frames, 1))
     knee = [sk.model.joints[sk.model.getJointId(f"knee_{s}_flexion")].idx_q for s in "lr"]
     swing = KNEE_SWING_RAD * np.sin(np.linspace(0, 2 * np.pi, n_frames))
@@ -41,11 +41,8 @@ def make_trial(folder: Path, *, n_frames: int = N_FRAMES, seed: int = 0) -> Path
     folder.mkdir(parents=True, exist_ok=True)
     np.save(folder / "q.npy", q)
     np.savez(folder / "markers.npz", labels=np.array(labels), positions_m=measured, rate_hz=RATE_HZ)
-    angles = pd.DataFrame({"time_s": time_s, "seated": 1})
-    for name, col in zip(ANGLE_NAMES, ANGLE_COLUMNS):
-        angles[col] = 100.0 + np.zeros(n_frames)
-    for s in "lr":
-        angles[f"knee_{s}_deg"] = 180.0 - np.degrees(sk.neutral_q()[knee[0]] + swing)
+    angles = joint_angles(sk, Motion(time_s, q, tuple(labels), resid))
+    angles.insert(1, "seated", 1)
     write_csv(folder / "angles.csv", angles)
     res = pd.DataFrame({"time_s": time_s, "rms_m": np.sqrt((resid**2).mean(1)), "max_m": resid.max(1)})
     for j, l in enumerate(labels):
@@ -57,8 +54,9 @@ def make_trial(folder: Path, *, n_frames: int = N_FRAMES, seed: int = 0) -> Path
     write_csv(folder / "contacts.csv", contacts)
     write_json(folder / "summary.json", {
         "schema": 1, "trial": folder.name,
-        "subject": {"name": SUBJECT.name, "stature_m": SUBJECT.stature_m, "mass_kg": SUBJECT.mass_kg, "sex": SUBJECT.sex},
-        "capture": {"file": "synthetic", "rate_hz": RATE_HZ, "format": "synthetic"}, "frames": n_frames})
+        "subject": {"name": subject.name, "stature_m": subject.stature_m, "mass_kg": subject.mass_kg, "sex": subject.sex},
+        "capture": {"file": "synthetic", "sha256": f"{seed:064x}", "rate_hz": RATE_HZ, "format": "synthetic"},
+        "frames": n_frames})
     return folder
 
 
@@ -175,7 +173,8 @@ def test_session_shows_trial_and_plays_at_capture_rate(app_factory, trial_dir: P
     try:
         assert s.manikin is not None and s.showing == "trial T1 frame 1"
         assert "Frame 1 / 60" in s.panels.trial.counter.content
-        assert "knee_l" in s.panels.trial.table.content
+        knee = pd.read_csv(trial_dir / "angles.csv")["knee_l_deg"][0]
+        assert f"| knee_l | {knee:.1f} | 97–136 |" in s.panels.trial.table.content  # consensus knee range
         assert len(s.markers.measured.points) == len(build_skeleton(SUBJECT).marker_frames)
         assert s.contacts.node is not None and s.contacts.node.points.shape == (4, 2, 3)
         # seat force 260 N up -> arrow 0.26 m long
@@ -313,3 +312,70 @@ def test_view_command_parses_and_rejects_bad_path(tmp_path: Path) -> None:
     from posture.cli import main
 
     assert main(["view", str(tmp_path / "missing")]) == 2
+
+
+def test_unreadable_kb_file_is_reported_not_fatal(app_factory, tmp_path: Path) -> None:
+    from viewer.app import Session
+
+    bad = tmp_path / "postures.kb"
+    bad.write_bytes(b"not a database")
+    app = app_factory(bad)
+    assert app.source.kb is None and str(bad) in app.source.kb_problem
+    s = Session(app, FakeClient(app.server))
+    try:
+        assert str(bad) in s.panels.kb.info.content
+    finally:
+        s.close()
+
+
+def test_residual_lines_are_coloured_by_size() -> None:
+    from viewer.scene import residual_colours
+
+    c = residual_colours(np.array([0.005, 0.03, 0.09]))
+    assert c.shape == (3, 2, 3)
+    assert c[0, 0].tolist() == [40, 160, 60] and c[1, 1].tolist() == [240, 150, 20] and c[2, 0].tolist() == [220, 30, 30]
+
+
+def test_posture_view_prints_a_loopback_url(trial_dir: Path) -> None:
+    import subprocess
+    import sys
+    import urllib.request
+
+    proc = subprocess.Popen([sys.executable, "-m", "posture", "view", str(trial_dir), "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                            cwd=Path(__file__).resolve().parent.parent)
+    try:
+        line = ""
+        deadline = time.time() + 60
+        while "open http" not in line and time.time() < deadline:
+            line = proc.stdout.readline()
+        assert line.startswith("posture view: open http://127.0.0.1:") and "T1: 1 trial(s)" in line
+        url = line.split()[3]
+        with urllib.request.urlopen(url, timeout=10) as r:  # the bundled client page
+            assert r.status == 200 and b"<html" in r.read(2000).lower()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+
+
+def test_kb_tab_shows_prediction_uncertainty_and_extrapolation(app_factory, tmp_path: Path) -> None:
+    import kb
+
+    from viewer.app import Session
+
+    bodies = [(1.58, 55, "female"), (1.65, 62, "female"), (1.70, 80, "female"), (1.72, 70, "male"),
+              (1.80, 72, "male"), (1.86, 95, "male"), (1.92, 88, "male")]
+    for i, (h, m, sex) in enumerate(bodies):
+        make_trial(tmp_path / "results" / f"T{i}", n_frames=10, seed=i, subject=Subject(h, m, sex, name=f"S{i}"))
+    kb.build([tmp_path / "results"], tmp_path / "postures.kb")
+    app = app_factory(tmp_path / "postures.kb")
+    inside = app.kb_markdown(1.75, 72.0, "male")
+    assert "Extrapolation" not in inside and "| knee_l |" in inside and "Nearest measured subject" in inside
+    assert "⚠ **Extrapolation**" in app.kb_markdown(2.05, 60.0, "male")
+    s = Session(app, FakeClient(app.server))
+    try:
+        s.panels.kb.stature.value = 2.05
+        assert "Extrapolation" in s.panels.kb.info.content
+        assert s.manikin.skeleton.subject.stature_m == pytest.approx(2.05)
+    finally:
+        s.close()

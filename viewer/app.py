@@ -255,11 +255,11 @@ class Session:
             self.predictor.submit(skeleton)
         self.show_vibration()
 
-    def _pose_body(self, skeleton: Any, q: np.ndarray, what: str) -> None:
+    def _pose_body(self, skeleton: Any, q: np.ndarray, what: str, verdicts: dict[str, str] | None = None) -> None:
         with self.lock, self.client.atomic():
             self._set_manikin(skeleton)
             self.manikin.pose(q)
-            self.manikin.set_colors({})
+            self.manikin.set_colors(segment_colours(verdicts or {}))
             self.markers.update(np.zeros((0, 3)), np.zeros((0, 3)))
             self.contacts.update({}, {})
             self.panels.kb.info.content = f"**Manikin**: {what}\n\n{self.body_text}"
@@ -267,9 +267,9 @@ class Session:
 
     def _predict(self, skeleton: Any) -> None:
         """posture.predict in the package; shown only if the sliders still ask for this body."""
-        q, what = self.app.package_posture(skeleton)
+        q, what, verdicts = self.app.package_posture(skeleton)
         if self.manikin is not None and self.manikin.skeleton is skeleton:
-            self._pose_body(skeleton, q, what)
+            self._pose_body(skeleton, q, what, verdicts)
 
     # -- vibration -----------------------------------------------------------------------------
     def body(self) -> tuple[float, float, str]:
@@ -472,20 +472,26 @@ class ViewerApp:
         q[:3] = self.package.sgrp_m
         return q
 
-    def package_posture(self, skeleton: Any) -> tuple[np.ndarray, str]:
-        """(q, description) of posture.predict.predict_posture in the package, else the neutral q."""
+    def package_posture(self, skeleton: Any) -> tuple[np.ndarray, str, dict[str, str]]:
+        """(q, description, comfort verdicts) of posture.predict.predict_posture in the package.
+
+        The skeleton's neutral seated q (no verdicts) when the prediction is unavailable or fails.
+        """
         predict = _optional("posture.predict")
         if predict is None or _optional("posture.angles") is None:
-            return self.seated_q(skeleton), "neutral seated posture (posture.predict is not available)"
+            return self.seated_q(skeleton), "neutral seated posture (posture.predict is not available)", {}
         try:
             p = predict.predict_posture(skeleton, self.package)
         except PostureError as exc:
-            return self.seated_q(skeleton), f"neutral seated posture (prediction failed: {exc})"
+            return self.seated_q(skeleton), f"neutral seated posture (prediction failed: {exc})", {}
+        verdicts = dict(zip(p.comfort["angle"], p.comfort["verdict"]))
+        outside = [a for a, v in verdicts.items() if v in ("below", "above")]
         unmet = f"; unmet: {', '.join(p.unmet)}" if p.unmet else ""
         index = p.comfort_summary.get("discomfort_index")
         index_text = f", discomfort index {index:.2f}" if isinstance(index, float) else ""
+        out = f"; outside comfort range: {', '.join(outside)}" if outside else "; every ranged angle inside its comfort range"
         return p.q, (f"predicted in package {self.package.name} (seat travel {p.seat_travel_fraction:.2f}"
-                     f"{index_text}{unmet})")
+                     f"{index_text}{unmet}{out})"), verdicts
 
     def kb_markdown(self, stature_m: float, mass_kg: float, sex: str) -> str:
         """The knowledge base's prediction for this body: angles ± sd, extrapolation warning."""

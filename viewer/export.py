@@ -6,6 +6,7 @@ what the user sees; the MP4 adds the 20 angles as an overlay (OpenCV ``VideoWrit
 from __future__ import annotations
 
 import math
+import tempfile
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -110,7 +111,7 @@ def for_session(session: Any, kind: str, out_dir: str | Path | None = None) -> t
         return f"{stem}.glb", glb_bytes(session.manikin)
     if kind == "mp4":
         frames, fps = trial_frames(session)
-        folder = Path(out_dir) if out_dir is not None else session.trial.folder
-        path = write_mp4(folder / f"{stem}.mp4", frames, fps)
-        return path.name, path.read_bytes()
+        with tempfile.TemporaryDirectory(prefix="posture-mp4-") as tmp:  # the results folder stays as written
+            path = write_mp4(Path(out_dir or tmp) / f"{stem}.mp4", frames, fps)
+            return path.name, path.read_bytes()
     raise ViewerError(f"export: unknown kind {kind!r}. Use png, glb or mp4.")

@@ -78,7 +78,9 @@ def gap_markdown(trial: Any, top: int = 8) -> str:
     lines += [f"| {c[:-2]} | {1e3 * v:.1f} |" for c, v in med.head(top).items()]
     if "rms_m" in r:
         lines.append(f"\nTrial r.m.s. {1e3 * float(r['rms_m'].median()):.1f} mm (median over frames). "
-                     "Residual lines (red) join each measured marker to the model's.")
+                     "On the body, a line joins each measured marker to the model's: green under 2 cm, "
+                     "orange to 4 cm, red beyond (OpenSim's acceptance). For where and why model and "
+                     "measurement differ, run 'posture gap kinematics'.")
     return "\n".join(lines)
 
 
@@ -215,10 +217,11 @@ class TrialPanel:
         """Plot the chosen angle group (left/right together) over time, degrees."""
         group = self.plot_group.value
         cols = [c for c in ANGLE_COLUMNS if c == f"{group}_deg" or c in (f"{group}_l_deg", f"{group}_r_deg")]
-        present = [c for c in cols if angles is not None and c in angles]
+        # uPlot draws nothing for an all-NaN series (an angle the fit could not give): leave it out
+        present = [c for c in cols if angles is not None and c in angles and np.isfinite(angles[c]).any()]
         if angles is None or "time_s" not in angles or not present:
-            data = (np.zeros(2), np.full(2, np.nan))
-            series = (uplot.Series(label="t (s)"), uplot.Series(label="angles.csv missing"))
+            data = (np.arange(2.0), np.zeros(2))
+            series = (uplot.Series(label="t (s)"), uplot.Series(label="no values in angles.csv"))
         else:
             data = (angles["time_s"].to_numpy(float),) + tuple(angles[c].to_numpy(float) for c in present)
             series = (uplot.Series(label="t (s)"),) + tuple(
@@ -276,15 +279,21 @@ class VibrationPanel:
         return cls(freq, amplitude, animate, info, plot, gui, tab)
 
     def show_transmissibility(self, freq_hz: np.ndarray, magnitude: np.ndarray, names: list[str], chosen_hz: float) -> None:
-        """Curves (F, n) of |T| and, as large points, each curve's value at the chosen frequency."""
-        i = int(np.argmin(np.abs(freq_hz - chosen_hz)))
-        marked = np.full(freq_hz.shape, np.nan)
-        marked[i] = float(np.max(magnitude[i]))
+        """Curves (F, n) of |T| and a vertical line at the chosen frequency.
+
+        The line is two extra samples at ``chosen_hz`` (0 and the curves' maximum) on a series
+        that is 0 elsewhere: uPlot draws nothing for a series that is mostly NaN.
+        """
+        i = int(np.searchsorted(freq_hz, chosen_hz))
+        at = np.array([np.interp(chosen_hz, freq_hz, magnitude[:, k]) for k in range(magnitude.shape[1])])
+        x = np.concatenate([freq_hz[:i], [chosen_hz, chosen_hz], freq_hz[i:]])
+        curves = np.concatenate([magnitude[:i], [at, at], magnitude[i:]])
+        marker = np.zeros(x.shape)
+        marker[i + 1] = float(np.max(magnitude))
         series = [uplot.Series(label="f (Hz)")]
         series += [uplot.Series(label=n, stroke=PALETTE[k % len(PALETTE)], width=2) for k, n in enumerate(names)]
-        series.append(uplot.Series(label=f"{freq_hz[i]:.1f} Hz", stroke="#000000", width=0,
-                                   points={"show": True, "size": 10, "fill": "#000000"}))
-        data = (freq_hz,) + tuple(magnitude[:, k] for k in range(magnitude.shape[1])) + (marked,)
+        series.append(uplot.Series(label=f"{chosen_hz:.1f} Hz", stroke="#000000", width=1.5, dash=(4.0, 3.0)))
+        data = (x,) + tuple(curves[:, k] for k in range(curves.shape[1])) + (marker,)
         self.plot = replace_uplot(self.gui, self.tab, self.plot, data, tuple(series),
                                   title="Transmissibility |body / seat|", aspect=1.4)
 

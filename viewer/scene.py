@@ -17,9 +17,9 @@ head is the solid ellipsoid with the segment's three radii of gyration (``I = m/
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 import pandas as pd
@@ -202,6 +202,17 @@ def _replace(node: Any, points: np.ndarray, add: Any) -> Any:
     return add() if len(points) else None
 
 
+#: residual colour bands, m: OpenSim's marker-error acceptance (2 cm RMS, 4 cm max)
+RESIDUAL_BANDS_M = (0.02, 0.04)
+_RESIDUAL_RGB = np.array([(40, 160, 60), (240, 150, 20), (220, 30, 30)], np.uint8)
+
+
+def residual_colours(distance_m: np.ndarray) -> np.ndarray:
+    """(N, 2, 3) uint8 colour of each residual segment: green below 2 cm, orange to 4 cm, red above."""
+    band = np.searchsorted(RESIDUAL_BANDS_M, np.asarray(distance_m, float))
+    return np.repeat(_RESIDUAL_RGB[band][:, None, :], 2, axis=1)
+
+
 class MarkerLayer:
     """Measured markers, model markers and the residual segments between them."""
 
@@ -223,8 +234,11 @@ class MarkerLayer:
         self.model.points = model_m[ok_model].astype(np.float32)
         both = ok_meas & ok_model
         pairs = np.stack([measured_m[both], model_m[both]], axis=1).astype(np.float32)
+        colours = residual_colours(np.linalg.norm(pairs[:, 0] - pairs[:, 1], axis=1))
         self.residuals = _replace(self.residuals, pairs, lambda: self.scene.add_line_segments(
-            f"{self.root}/residuals", points=pairs, colors=(220, 30, 30), thickness=3.0, thickness_units="screen"))
+            f"{self.root}/residuals", points=pairs, colors=colours, thickness=3.0, thickness_units="screen"))
+        if self.residuals is not None:
+            self.residuals.colors = colours
 
     def remove(self) -> None:
         for node in (self.measured, self.model, self.residuals):

@@ -30,6 +30,10 @@ DISCREPANCY = "discrepancy"
 
 #: a candidate must lower the held-out mean squared z-score by this much (noise variance = 1)
 MARGIN_Z2 = 0.15
+#: ... and its held-out chi-square by at least this much in total (small measurements)
+MIN_CHI2_GAIN = 10.0
+#: fewer measured rows per parameter than this and no effect is named (too little data to judge it)
+MIN_ROWS_PER_PARAM = 3
 #: two models whose held-out mean squared z-scores differ by less than this are not separated
 TIE_Z2 = 0.05
 #: a measurement separates two models when their predictions differ by this many noise sigmas (RMS)
@@ -66,6 +70,7 @@ class Candidate:
     predict: Callable[[np.ndarray], Mapping[str, np.ndarray]] | None = None
     starts: tuple[np.ndarray, ...] = ()
     residuals: Callable[[np.ndarray], np.ndarray] | None = None  # (B, P) -> (B, N), batched residual
+    prior_sd: np.ndarray | None = None  # (P,) Gaussian prior about x0 (inf: none), keeps small data sane
 
     def batch(self, xs: np.ndarray) -> np.ndarray:
         """Residuals of several parameter vectors, (B, N)."""
@@ -150,12 +155,19 @@ def _least_squares(cand: Candidate, objective: Callable[[np.ndarray], np.ndarray
     lower, upper = cand.lower, cand.upper
     step = 1e-6 * (upper - lower)
 
+    prior = np.full(len(lower), np.inf) if cand.prior_sd is None else cand.prior_sd
+    has_prior = np.isfinite(prior)
+
+    def penalised(xs: np.ndarray) -> np.ndarray:
+        pen = (xs[:, has_prior] - cand.x0[has_prior]) / prior[has_prior]
+        return np.concatenate([objective(cand.batch(xs)), pen], axis=1)
+
     def fun(x: np.ndarray) -> np.ndarray:
-        return objective(cand.batch(x[None]))[0]
+        return penalised(x[None])[0]
 
     def jac(x: np.ndarray) -> np.ndarray:
         h = np.where(x + step > upper, -step, step)
-        rows = objective(cand.batch(np.vstack([x, x + np.diag(h)])))
+        rows = penalised(np.vstack([x, x + np.diag(h)]))
         return ((rows[1:] - rows[0]) / h[:, None]).T
 
     best, best_cost = None, np.inf
@@ -321,7 +333,10 @@ def _verdict(problem: Problem, ranking: list[Fitted], fits: Mapping[str, np.ndar
     if not named:
         return out
     top = named[0]
-    beats = top.heldout_z2 < base_z2 - MARGIN_Z2 and top.closure > 0
+    n = len(problem.sigma)
+    enough = n >= MIN_ROWS_PER_PARAM * len(top.params)
+    beats = (enough and top.heldout_z2 < base_z2 - MARGIN_Z2 and (base_z2 - top.heldout_z2) * n > MIN_CHI2_GAIN
+             and top.closure > 0)
     # models the held-out data cannot tell from the leader (the base refit counts when nothing beats it)
     leader_z2 = top.heldout_z2 if beats else base_z2
     pool = named if beats else [f for f in ranking if f.effect == BASE] + named

@@ -42,6 +42,7 @@ ELEMENT_PARAMS = {"neck": ("k1", "c1"), "spine": ("k2", "c2"), "hip": ("k3", "c3
 DEFAULT_BODY = (1.75, 75.0, "male")  # stature_m, mass_kg, sex when the measurement does not say
 SOFTENING_LINKS = ("spine", "hip", "seat")
 REFIT_FACTOR = 4.0  # the refit may scale each k and c by 1/4 ... 4
+REFIT_PRIOR_SD = 0.5  # prior sd of the refit's log multipliers (a body differs from the default by ~x1.6)
 HEAD_GYRATION_M = 0.08  # head radius of gyration about the neck pivot (pitch candidate)
 HEAD_X_ARM_M = 0.10  # height of the head accelerometer above the pitch pivot
 SHOULDER_HZ, SHOULDER_ZETA = 6.0, 0.3  # arms on the shoulders (hands_wheel candidate)
@@ -49,6 +50,7 @@ TINY = 1e-3  # floor added to magnitudes before the log (a model may predict exa
 #: smallest transmissibility a next measurement could resolve (judging unmeasured outputs)
 DETECTION_FLOOR = 0.05
 N_FREQUENCY_BLOCKS = 4
+BLOCK_FREQUENCIES = 2
 DISCREPANCY_CENTRES = 6
 DISCREPANCY_SCALE = 0.3  # prior sd of the discrepancy weights (log magnitude)
 
@@ -388,8 +390,10 @@ def vibration_case(table: pd.DataFrame, *, effects: tuple[str, ...] | None = Non
         part_rows = ci
         notes.append(f"held out: one condition at a time ({len(conditions)})")
     else:
-        part_rows = np.minimum(fi * N_FREQUENCY_BLOCKS // len(freq), N_FREQUENCY_BLOCKS - 1)
-        notes.append(f"held out: {N_FREQUENCY_BLOCKS} frequency blocks")
+        # blocks of BLOCK_FREQUENCIES neighbouring frequencies, dealt in turn to the parts, so each part
+        # spans the range (contiguous quarters would judge extrapolation to the band edges instead)
+        part_rows = (fi // BLOCK_FREQUENCIES) % N_FREQUENCY_BLOCKS
+        notes.append(f"held out: {N_FREQUENCY_BLOCKS} parts of interleaved {BLOCK_FREQUENCIES}-frequency blocks")
     edges = 2.0 ** np.arange(math.floor(math.log2(freq[0])), math.ceil(math.log2(freq[-1])) + 1)
     if len(edges) < 2:
         edges = np.array([freq[0], freq[-1] * 1.0001])
@@ -447,15 +451,16 @@ def vibration_case(table: pd.DataFrame, *, effects: tuple[str, ...] | None = Non
 
     nb = 2 * len(ELEMENTS)
     lim = math.log(REFIT_FACTOR)
+    prior = np.full(nb, REFIT_PRIOR_SD)
     base = Candidate(BASE, BASE_PARAMS, np.zeros(nb), np.full(nb, -lim), np.full(nb, lim),
-                     _single(residuals_for(BASE)), predict_for(BASE), residuals=residuals_for(BASE))
+                     _single(residuals_for(BASE)), predict_for(BASE), residuals=residuals_for(BASE), prior_sd=prior)
     cands = []
     for e in effects:
         _, names, x0, lo, hi, starts = EFFECTS[e]
         cands.append(Candidate(e, BASE_PARAMS + names, np.concatenate([base.x0, x0]),
                                np.concatenate([base.lower, lo]), np.concatenate([base.upper, hi]),
                                _single(residuals_for(e)), predict_for(e), tuple(np.array(s, float) for s in starts),
-                               residuals=residuals_for(e)))
+                               residuals=residuals_for(e), prior_sd=np.r_[prior, np.full(len(x0), np.inf)]))
     part = np.concatenate([part_rows, part_rows[phase_rows]])
     place = np.concatenate([place_rows, place_rows[phase_rows]])
     problem = Problem(
