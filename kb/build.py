@@ -164,6 +164,9 @@ def read_trial(folder: str | Path) -> TrialRecord:
                                  "Rerun 'posture process' with the subject given.") from None
     except PostureError as exc:
         raise KnowledgeBaseError(str(exc)) from None
+    if summary.get("seated_frames") == 0:
+        raise KnowledgeBaseError(f"{folder}: no seated frame in this trial (summary.json seated_frames=0), so it "
+                                 "holds no seated posture and is left out. Check the trial with 'posture view'.")
     sha = capture.get("sha256")
     if not sha:
         file = Path(capture.get("file") or "")

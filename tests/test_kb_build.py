@@ -122,6 +122,20 @@ def test_impossible_subject_in_a_summary_is_skipped(tmp_path):
     assert "stature_m=17.0 is outside" in why
 
 
+def test_a_trial_without_seated_frames_is_left_out(tmp_path):
+    bodies = cohort_bodies(7, seed=7)
+    write_cohort(tmp_path / "res", bodies, trials=1)
+    t = {k: float(v) for k, v in truth(1.7, 70.0, "male").items()}
+    walk = write_trial(tmp_path / "res" / "walking", "walker", "male", 1.7, 70.0, t)
+    summary = json.loads((walk / "summary.json").read_text())
+    summary["seated_frames"] = 0
+    (walk / "summary.json").write_text(json.dumps(summary))
+    report = kb.build([tmp_path / "res"], tmp_path / "kb.sqlite")
+    why = dict((p.name, w) for p, w in report.skipped)["walking"]
+    assert "no seated frame" in why
+    assert len(kb.open(tmp_path / "kb.sqlite").subjects) == 7
+
+
 def test_a_build_killed_half_way_leaves_the_old_database_answering(tmp_path):
     small = cohort_bodies(8, seed=8)
     write_cohort(tmp_path / "old", small, trials=1)

@@ -192,5 +192,12 @@ def test_png_and_mp4_exports_are_rendered_by_the_browser(viewer, browser, tmp_pa
         cap = cv2.VideoCapture(str(path))
         assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 4
         cap.release()
+        # the GUI button sends the posed manikin to the browser as a download
+        page.get_by_text("Export").click()
+        with page.expect_download(timeout=20_000) as download:
+            page.get_by_role("button", name="GLB of the manikin").click()
+        saved = tmp_path / download.value.suggested_filename
+        download.value.save_as(saved)
+        assert saved.name == "T1.glb" and saved.read_bytes()[:4] == b"glTF"
     finally:
         page.close()

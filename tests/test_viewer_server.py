@@ -379,3 +379,34 @@ def test_kb_tab_shows_prediction_uncertainty_and_extrapolation(app_factory, tmp_
         assert s.manikin.skeleton.subject.stature_m == pytest.approx(2.05)
     finally:
         s.close()
+
+
+def test_trial_playback_after_the_kb_tab_shows_the_trial_subject(app_factory, trial_dir: Path) -> None:
+    from viewer.app import Session
+
+    app = app_factory(trial_dir.parent)
+    s = Session(app, FakeClient(app.server))
+    try:
+        s.panels.kb.stature.value = 1.60
+        assert s.manikin.skeleton.subject.stature_m == pytest.approx(1.60)
+        s.panels.trial.step_fwd.value = True
+        assert s.manikin.skeleton.subject.stature_m == pytest.approx(SUBJECT.stature_m)
+        assert s.showing == "trial T1 frame 2"
+    finally:
+        s.close()
+
+
+def test_vehicle_package_is_drawn_where_the_package_says() -> None:
+    from posture.package import bundled_package
+    from viewer.scene import package_meshes
+
+    pkg = bundled_package("sedan")
+    meshes = package_meshes(pkg)
+    assert set(meshes) == {"seat_cushion", "seat_back", "steering_wheel", "pedal_l", "pedal_r"}
+    wheel = meshes["steering_wheel"]
+    np.testing.assert_allclose(wheel.bounds.mean(axis=0), pkg.wheel_centre_m, atol=0.02)
+    assert wheel.extents[1] == pytest.approx(pkg.wheel_diameter_m + 0.032, abs=1e-3)  # rim across y
+    cushion_top = meshes["seat_cushion"].bounds[1, 2]
+    assert cushion_top == pytest.approx(pkg.sgrp_m[2] - 0.10, abs=1e-6)
+    for side, foot in pkg.feet.items():
+        np.testing.assert_allclose(meshes[f"pedal_{side}"].bounds.mean(axis=0)[1], foot.heel_point_m[1], atol=1e-6)

@@ -110,6 +110,7 @@ class Session:
         self.lock = threading.RLock()
         self.trial: TrialResults | None = None
         self.manikin: sc.Manikin | None = None
+        self.trial_skeleton: Any = None
         self.showing = "nothing"
         self.markers = sc.MarkerLayer(client.scene)
         self.contacts = sc.ContactArrows(client.scene)
@@ -135,7 +136,7 @@ class Session:
 
     def _wire(self) -> None:
         t, v, e = self.panels.trial, self.panels.vibration, self.panels.export
-        t.slider.on_update(lambda ev: self.playback.seek(int(ev.target.value)))
+        t.slider.on_update(self._scrub)
         t.play.on_click(lambda _: self.playback.play())
         t.pause.on_click(lambda _: self.playback.pause())
         t.step_back.on_click(lambda _: self.playback.step(-1))
@@ -151,22 +152,29 @@ class Session:
         e.glb.on_click(lambda _: self._export("glb"))
         e.mp4.on_click(lambda _: self._export("mp4"))
 
+    def _scrub(self, event: Any) -> None:
+        """The frame slider: a user's drag pauses playback; the server's own moves do not."""
+        if event.client is not None:
+            self.playback.pause()
+        self.playback.seek(int(event.target.value))
+
     # -- trial ----------------------------------------------------------------------------
     def load_trial(self, index: int) -> None:
+        self.playback.close()  # outside the lock: its thread may be waiting for it
         with self.lock:
-            self.playback.close()
             t = self.panels.trial
             self.trial = trial = read_trial(self.app.source.trials[index])
             problems = trial.problems()
             if trial.q is not None:
                 try:
-                    self._set_manikin(self.app.skeleton_of_summary(trial))
+                    self.trial_skeleton = self.app.skeleton_of_summary(trial)
+                    self._set_manikin(self.trial_skeleton)
                     if trial.q.shape[1] != self.manikin.model.nq:
                         raise ViewerError(f"{trial.folder / 'q.npy'}: {trial.q.shape[1]} coordinates; the subject's "
                                           f"skeleton has nq={self.manikin.model.nq}. Re-run 'posture process'.")
                 except PostureError as exc:
                     problems.append(f"{exc} The manikin is not shown.")
-                    trial.q = None
+                    trial.q, self.trial_skeleton = None, None
             state = "finished" if trial.finished else "not finished (no summary.json)"
             warnings = [f"pipeline: {w}" for w in (trial.summary or {}).get("warnings", [])[:MAX_WARNINGS]]
             t.status.content = (f"**{trial.name}** — {state}, {trial.n_frames} frames\n\n"
@@ -211,8 +219,9 @@ class Session:
                 angles = self.app.angles_at(trial, frame)
                 verdicts, ranges = self.app.verdicts(angles)
                 t.table.content = angle_table_markdown(angles, verdicts, ranges)
-            if self.manikin is None or trial.q is None or frame >= len(trial.q):
+            if self.trial_skeleton is None or trial.q is None or frame >= len(trial.q):
                 return
+            self._set_manikin(self.trial_skeleton)  # the KB tab may have shown another body
             q = trial.q[frame]
             self.manikin.pose(q)
             if refresh:
@@ -237,8 +246,8 @@ class Session:
     # -- knowledge base -----------------------------------------------------------------------
     def show_body(self, stature_m: float, mass_kg: float, sex: str) -> None:
         """The manikin of this body: at once in the neutral posture, then in the predicted one."""
+        self.playback.pause()  # outside the lock: its thread may be waiting for it
         with self.lock:
-            self.playback.pause()
             try:
                 skeleton = self.app.skeleton_for(Subject(stature_m, mass_kg, sex, name=f"{stature_m:.2f} m {mass_kg:.1f} kg"))
                 kb_text = self.app.kb_markdown(stature_m, mass_kg, sex)
