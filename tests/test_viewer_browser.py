@@ -192,12 +192,13 @@ def test_png_and_mp4_exports_are_rendered_by_the_browser(viewer, browser, tmp_pa
         cap = cv2.VideoCapture(str(path))
         assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 4
         cap.release()
-        # the GUI button sends the posed manikin to the browser as a download
+        # the GUI button sends the posed manikin to the browser as a download (recorded on the way)
+        sent, send = [], session.client.send_file_download
+        session.client.send_file_download = lambda name, data, **kw: (sent.append((name, data)), send(name, data, **kw))
         page.get_by_text("Export").click()
-        with page.expect_download(timeout=20_000) as download:
-            page.get_by_role("button", name="GLB of the manikin").click()
-        saved = tmp_path / download.value.suggested_filename
-        download.value.save_as(saved)
-        assert saved.name == "T1.glb" and saved.read_bytes()[:4] == b"glTF"
+        page.get_by_role("button", name="GLB of the manikin").click()
+        assert wait_for(lambda: bool(sent)), session.panels.export.info.content
+        assert sent[0][0] == "T1.glb" and sent[0][1][:4] == b"glTF"
+        assert "Sent T1.glb" in session.panels.export.info.content
     finally:
         page.close()

@@ -410,3 +410,18 @@ def test_vehicle_package_is_drawn_where_the_package_says() -> None:
     assert cushion_top == pytest.approx(pkg.sgrp_m[2] - 0.10, abs=1e-6)
     for side, foot in pkg.feet.items():
         np.testing.assert_allclose(meshes[f"pedal_{side}"].bounds.mean(axis=0)[1], foot.heel_point_m[1], atol=1e-6)
+
+
+def test_q_of_another_skeleton_is_reported_and_not_drawn(app_factory, tmp_path: Path) -> None:
+    from viewer.app import Session
+
+    folder = make_trial(tmp_path / "T3", n_frames=5)
+    np.save(folder / "q.npy", np.zeros((5, 10)))
+    app = app_factory(tmp_path)
+    s = Session(app, FakeClient(app.server))
+    try:
+        assert "q.npy: 10 coordinates; the subject's skeleton has nq=42" in s.panels.trial.status.content
+        assert s.trial.q is None and s.manikin is None and s.showing == "nothing"
+        assert "Frame 1 / 5" in s.panels.trial.counter.content  # the angle table still plays
+    finally:
+        s.close()

@@ -175,6 +175,9 @@ class Session:
                 except PostureError as exc:
                     problems.append(f"{exc} The manikin is not shown.")
                     trial.q, self.trial_skeleton = None, None
+                    if self.manikin is not None:
+                        self.manikin.remove()
+                        self.manikin = None
             state = "finished" if trial.finished else "not finished (no summary.json)"
             warnings = [f"pipeline: {w}" for w in (trial.summary or {}).get("warnings", [])[:MAX_WARNINGS]]
             t.status.content = (f"**{trial.name}** — {state}, {trial.n_frames} frames\n\n"
