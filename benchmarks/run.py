@@ -109,9 +109,11 @@ def collect(only: tuple[str, ...], workdir: Path) -> list[dict]:
             rows.append(_row("viewer_first_frame", "viewer: time to first rendered frame (headless Chromium)",
                              r["ours_first_frame_s"], r["peer_first_frame_s"], "s", "bare viser scene",
                              better="lower"))
-            rows.append(_row("viewer_updates_per_s", "viewer: server-side frame updates per second",
+            rows.append(_row("viewer_playback_fps", "viewer: playback frames/s at the capture rate (one manikin)",
+                             r["playback_fps"], r["capture_rate_hz"], "frames/s", "the capture's rate (target)"))
+            rows.append(_row("viewer_updates_per_s", "viewer: most server-side frame updates per second",
                              r["ours_updates_per_s"], r["peer_updates_per_s"], "updates/s",
-                             "bare viser: the same node count, raw transforms"))
+                             "bare viser: 16 meshes, raw transforms"))
         print(f"[bench] {name} done in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
     return rows
 

@@ -24,6 +24,7 @@ neutral seated posture by a weak prior and reported in ``Motion.held_joints``.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -127,7 +128,7 @@ def _positions_and_jacobian(model, data, q, ms: MarkerSet, with_jacobian: bool =
 def _rms(r: np.ndarray) -> float:
     """RMS of the present (finite) residuals, m; inf when none."""
     r = r[np.isfinite(r)]
-    return float(np.sqrt(np.mean(r**2))) if r.size else np.inf
+    return math.sqrt(r.dot(r) / r.size) if r.size else np.inf
 
 
 def _solve_spd(A: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -145,24 +146,110 @@ def _robust_weights(r: np.ndarray, loss: str | None) -> np.ndarray:
     return 1.0 / (1.0 + (r / c) ** 2)
 
 
+def _depth_first(model: pin.Model) -> tuple[pin.Model, np.ndarray, np.ndarray, np.ndarray]:
+    """Copy of ``model``'s kinematic tree with the joints numbered depth-first, no inertia.
+
+    ``pin.crba`` assumes every subtree's DOFs are contiguous in v, which the skeleton's
+    numbering (both shoulders before the elbows) is not. Returns the copy, the new id of
+    each joint (njoints,) and the permutations of q (nq,) and v (nv,): ``q_new = q[q_perm]``.
+    """
+    children: dict[int, list[int]] = {j: [] for j in range(model.njoints)}
+    for j in range(1, model.njoints):
+        children[model.parents[j]].append(j)
+    order, stack = [], children[0][::-1]
+    while stack:
+        j = stack.pop()
+        order.append(j)
+        stack.extend(children[j][::-1])
+    tree, new_id = pin.Model(), np.zeros(model.njoints, int)
+    for j in order:
+        new_id[j] = tree.addJoint(int(new_id[model.parents[j]]), model.joints[j], model.jointPlacements[j], model.names[j])
+    q_perm, v_perm = np.empty(model.nq, int), np.empty(model.nv, int)
+    for j in order:
+        old, new = model.joints[j], tree.joints[int(new_id[j])]
+        q_perm[new.idx_q: new.idx_q + new.nq] = np.arange(old.idx_q, old.idx_q + old.nq)
+        v_perm[new.idx_v: new.idx_v + new.nv] = np.arange(old.idx_v, old.idx_v + old.nv)
+    tree.lowerPositionLimit = model.lowerPositionLimit[q_perm]
+    tree.upperPositionLimit = model.upperPositionLimit[q_perm]
+    return tree, new_id, q_perm, v_perm
+
+
+#: maps a point p (3,) to -[p]x flattened (9,): ``(p @ _MINUS_CROSS).reshape(3, 3) @ w = w x p``
+_MINUS_CROSS = np.zeros((3, 9))
+_MINUS_CROSS[2, 1], _MINUS_CROSS[1, 2], _MINUS_CROSS[2, 3] = 1.0, -1.0, -1.0
+_MINUS_CROSS[0, 5], _MINUS_CROSS[1, 6], _MINUS_CROSS[0, 7] = 1.0, 1.0, -1.0
+
+
 @dataclass
 class _Solver:
-    """Per-call workspace: one Data, limits, prior; the model itself is never changed."""
+    """Per-call workspace: a depth-first copy of the kinematic tree, its Data, limits, prior.
+
+    The normal matrix ``J^T W J`` of the marker Jacobian is the joint-space mass matrix of
+    point masses ``w_i`` at the markers, so ``pin.crba`` computes it (and the world joint
+    Jacobians ``data.J``) in one call, on a private copy of the tree whose body inertias are
+    those point masses. The skeleton's model itself is never changed. Iterations run in the
+    copy's (depth-first) q and v order; ``solve`` takes and returns q in the skeleton's order.
+    """
 
     skeleton: Skeleton
     ms: MarkerSet
-    prior_diag: np.ndarray  # (nv,) prior weight^2 per DOF (0 where observed)
+    prior_diag: np.ndarray  # (nv,) prior weight^2 per DOF (0 where observed), skeleton's v order
     loss: str | None
     max_iter: int
     tol_m: float = TOLERANCE_M
 
     def __post_init__(self) -> None:
-        model = self.skeleton.model
+        model, ms = self.skeleton.model, self.ms
         self.model = model
         self.data = model.createData()
         self.lo = model.lowerPositionLimit[7:]
         self.hi = model.upperPositionLimit[7:]
         self.q0 = self.skeleton.neutral_q()
+        tree, new_id, self._q_perm, self._v_perm = _depth_first(model)
+        self._q_back = np.argsort(self._q_perm)
+        # marker weights live in `tree`'s inertias (for crba); `kin` has a unit mass on the
+        # pelvis so that its static regressor is exactly [t_i R_i] of every joint
+        self._tree, self._tree_data = tree, tree.createData()
+        kin = pin.Model(tree)
+        kin.inertias[1] = pin.Inertia(1.0, np.zeros(3), np.zeros((3, 3)))
+        self._kin, self._kin_data = kin, kin.createData()
+        self._lo, self._hi = tree.lowerPositionLimit[7:], tree.upperPositionLimit[7:]
+        self._q0 = self.q0[self._q_perm]
+        M, body = len(ms.labels), new_id[ms.joint]
+        # P^T = static regressor (3, 4 (njoints - 1)) @ place: column i picks t + R offset_i;
+        # only the regressor's columns of the bodies that carry markers are kept
+        place = np.zeros((4 * (tree.njoints - 1), M))
+        place[4 * (body - 1), np.arange(M)] = 1.0
+        for k in range(3):
+            place[4 * (body - 1) + 1 + k, np.arange(M)] = ms.offset[:, k]
+        self._columns = np.flatnonzero((place != 0).any(axis=1))
+        self._place = place[self._columns]
+        self._support = np.repeat(ms.support[:, :, self._v_perm], 3, axis=1)  # (M, 3, nv)
+        # dynamic parameters of a unit point mass at each marker, summed per body by weight
+        self._points = np.array([pin.Inertia(1.0, o, np.zeros((3, 3))).toDynamicParameters() for o in ms.offset])
+        self._bodies = tuple(int(b) for b in np.unique(body))
+        self._of_body = (body[None, :] == np.array(self._bodies)[:, None]).astype(float)  # (B, M)
+        self._weights = b""
+
+    def _weigh(self, w: np.ndarray) -> None:
+        """Put the marker weights (M,) in the tree's inertias (point masses), unless they are already."""
+        key = w.tobytes()
+        if key == self._weights:
+            return
+        self._weights = key
+        params = self._of_body @ (w[:, None] * self._points)
+        for b, p in zip(self._bodies, params):
+            self._tree.inertias[b] = pin.Inertia.FromDynamicParameters(p) if p[0] > 0 else pin.Inertia.Zero()
+
+    def _positions(self, q: np.ndarray) -> np.ndarray:
+        """(M, 3) world marker positions at ``q`` (tree order), m."""
+        return (pin.computeStaticRegressor(self._kin, self._kin_data, q).take(self._columns, axis=1) @ self._place).T
+
+    def _jacobian(self, P: np.ndarray) -> np.ndarray:
+        """(3M, nv) marker point Jacobians ``v_k + w_k x p_i`` from the world joint Jacobians of the last crba."""
+        J6 = self._tree_data.J
+        wxp = ((P @ _MINUS_CROSS).reshape(-1, 3) @ J6[3:]).reshape(P.shape[0], 3, -1)  # w_k x p_i
+        return ((wxp + J6[:3]) * self._support).reshape(-1, J6.shape[1])
 
     def solve(self, q: np.ndarray, X: np.ndarray, present: np.ndarray, *, damping: float = 1e-6,
               max_iter: int | None = None, decay: float = 1.0) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -170,33 +257,41 @@ class _Solver:
 
         The residuals are those of the last linearisation (the final step moves markers < ``tol_m``).
         """
-        model, nv = self.model, self.model.nv
+        tree, nv = self._tree, self._tree.nv
+        q = q[self._q_perm]
         wm = present.astype(float)
         Xf = np.where(present[:, None], X, 0.0)
-        prior = self.prior_diag
+        prior = self.prior_diag[self._v_perm]
+        if self.loss is None:
+            self._weigh(wm)
         converged = False
         lam = damping
         for _ in range(max_iter or self.max_iter):
-            P, J = _positions_and_jacobian(model, self.data, q, self.ms)
+            P = self._positions(q)
             E = (Xf - P) * wm[:, None]
-            w = wm if self.loss is None else wm * _robust_weights(np.sqrt((E * E).sum(axis=1)), self.loss)
-            Jf = J.reshape(-1, nv)
-            JwT = (J * w[:, None, None]).reshape(-1, nv).T
-            A = JwT @ Jf
-            b = JwT @ E.reshape(-1) - prior * pin.difference(model, self.q0, q)
-            d = A.diagonal().copy()
-            A.flat[:: nv + 1] = d * (1.0 + lam) + prior + lam
+            if self.loss is not None:
+                w = wm * _robust_weights(np.sqrt((E * E).sum(axis=1)), self.loss)
+                self._weigh(w)
+                E = E * w[:, None]
+            A = pin.crba(tree, self._tree_data, q, pin.Convention.WORLD)  # J^T W J, and data.J
+            Jf = self._jacobian(P)
+            b = Jf.T @ E.reshape(-1) - prior * pin.difference(tree, self._q0, q)
+            diagonal = A.reshape(-1)[:: nv + 1]  # a view
+            diagonal *= 1.0 + lam
+            diagonal += prior + lam
             dq = _solve_spd(A, b)
             # joints at a limit that the step pushes further out are fixed for this step
             # (active set), so the step and the convergence test see the feasible directions
-            blocked = ((q[7:] <= self.lo) & (dq[6:] < 0)) | ((q[7:] >= self.hi) & (dq[6:] > 0))
-            if blocked.any():
-                idx = 6 + np.flatnonzero(blocked)
-                A[idx, :], A[:, idx], b[idx] = 0.0, 0.0, 0.0
-                A[idx, idx] = 1.0
-                dq = _solve_spd(A, b)
-            q = pin.integrate(model, q, dq)
-            np.clip(q[7:], self.lo, self.hi, out=q[7:])
+            at_lo, at_hi = q[7:] <= self._lo, q[7:] >= self._hi
+            if at_lo.any() or at_hi.any():
+                blocked = (at_lo & (dq[6:] < 0)) | (at_hi & (dq[6:] > 0))
+                if blocked.any():
+                    idx = 6 + np.flatnonzero(blocked)
+                    A[idx, :], A[:, idx], b[idx] = 0.0, 0.0, 0.0
+                    A[idx, idx] = 1.0
+                    dq = _solve_spd(A, b)
+            q = pin.integrate(tree, q, dq)
+            np.minimum(np.maximum(q[7:], self._lo, out=q[7:]), self._hi, out=q[7:])
             lam *= decay
             # converged when the step moves no marker by more than tol_m (1 mm): Gauss-Newton's
             # next step would be far below the marker noise. Tested in q-space instead, a split
@@ -205,11 +300,11 @@ class _Solver:
                 converged = True
                 break
         r = np.sqrt(((X - P) ** 2).sum(axis=1))
-        return q, r, converged
+        return q[self._q_back], r, converged
 
     def residuals(self, q: np.ndarray, X: np.ndarray, present: np.ndarray) -> np.ndarray:
         """(M,) distance model-measured marker at ``q``, m; NaN where missing."""
-        P, _ = _positions_and_jacobian(self.model, self.data, q, self.ms, with_jacobian=False)
+        P = self._positions(q[self._q_perm])
         r = np.sqrt(((X - P) ** 2).sum(axis=1))
         r[~present] = np.nan
         return r
@@ -334,7 +429,7 @@ def fit_frames(skeleton: Skeleton, ms: MarkerSet, X: np.ndarray, *, robust: str 
         if enough[t]:
             # warm start: constant-velocity prediction from the two previous frames
             guess = pin.integrate(model, q, pin.difference(model, previous, q))
-            np.clip(guess[7:], solver.lo, solver.hi, out=guess[7:])
+            np.minimum(np.maximum(guess[7:], solver.lo, out=guess[7:]), solver.hi, out=guess[7:])
             q_new, r, conv[t] = solver.solve(guess, X[t], present[t])
             rms = _rms(r)
             if not rms <= RETRY_FACTOR * last_rms + RETRY_MARGIN_M:  # diverged: safe, slower retry

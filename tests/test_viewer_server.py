@@ -382,16 +382,19 @@ def test_kb_tab_shows_prediction_uncertainty_and_extrapolation(app_factory, tmp_
 
 
 def test_trial_playback_after_the_kb_tab_shows_the_trial_subject(app_factory, trial_dir: Path) -> None:
-    from viewer.app import Session
+    from viewer.app import CAMERA_AT_PELVIS_M, Session
 
     app = app_factory(trial_dir.parent)
     s = Session(app, FakeClient(app.server))
     try:
         s.panels.kb.stature.value = 1.60
         assert s.manikin.skeleton.subject.stature_m == pytest.approx(1.60)
+        # the body sits in the package it is predicted in, drawn for this browser, camera on it
+        assert s.package_nodes["steering_wheel"].visible and s.package_nodes["seat_back"].name == "/kb/vehicle/seat_back"
+        np.testing.assert_allclose(s.client.camera.look_at, app.package.sgrp_m + CAMERA_AT_PELVIS_M)
         s.panels.trial.step_fwd.value = True
         assert s.manikin.skeleton.subject.stature_m == pytest.approx(SUBJECT.stature_m)
-        assert s.showing == "trial T1 frame 2"
+        assert s.showing == "trial T1 frame 2" and not s.package_nodes["steering_wheel"].visible
     finally:
         s.close()
 
@@ -423,5 +426,21 @@ def test_q_of_another_skeleton_is_reported_and_not_drawn(app_factory, tmp_path: 
         assert "q.npy: 10 coordinates; the subject's skeleton has nq=42" in s.panels.trial.status.content
         assert s.trial.q is None and s.manikin is None and s.showing == "nothing"
         assert "Frame 1 / 5" in s.panels.trial.counter.content  # the angle table still plays
+    finally:
+        s.close()
+
+
+def test_batch_folder_picker_switches_trials(app_factory, tmp_path: Path) -> None:
+    from viewer.app import Session
+
+    make_trial(tmp_path / "A", n_frames=8)
+    make_trial(tmp_path / "B", n_frames=12, seed=1, subject=Subject(1.62, 55.0, "female", name="S9"))
+    app = app_factory(tmp_path)
+    s = Session(app, FakeClient(app.server))
+    try:
+        assert s.panels.trial.picker.options == ("A", "B") and s.trial.name == "A"
+        s.panels.trial.picker.value = "B"
+        assert s.trial.name == "B" and "Frame 1 / 12" in s.panels.trial.counter.content
+        assert s.manikin.skeleton.subject.stature_m == pytest.approx(1.62)
     finally:
         s.close()

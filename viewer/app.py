@@ -122,6 +122,7 @@ class Session:
         self.closed = False
         self._table_at = 0.0
         self.body_text = ""
+        self.package_nodes: dict[str, Any] | None = None
         self.predictor = LatestWorker(self._predict) if app.predict else None
         self._wire()
         if app.source.trials:
@@ -224,7 +225,10 @@ class Session:
                 t.table.content = angle_table_markdown(angles, verdicts, ranges)
             if self.trial_skeleton is None or trial.q is None or frame >= len(trial.q):
                 return
-            self._set_manikin(self.trial_skeleton)  # the KB tab may have shown another body
+            if self.manikin is None or self.manikin.skeleton is not self.trial_skeleton:
+                self._set_manikin(self.trial_skeleton)  # the KB tab showed another body
+                self._show_package(False)
+                self.aim_camera(trial.q[frame])
             q = trial.q[frame]
             self.manikin.pose(q)
             if refresh:
@@ -258,14 +262,24 @@ class Session:
                 self.panels.kb.info.content = f"⚠ {exc}"
                 return
             self.body_text = kb_text
-            first = self.manikin is None
+            from_trial = self.manikin is None or self.showing.startswith(("trial", "nothing"))
             q = self.app.seated_q(skeleton)
             self._pose_body(skeleton, q, "neutral seated posture" + (" (predicting ...)" if self.predictor else ""))
-            if first:
+            self._show_package(True)
+            if from_trial:
                 self.aim_camera(q)
         if self.predictor is not None:
             self.predictor.submit(skeleton)
         self.show_vibration()
+
+    def _show_package(self, visible: bool) -> None:
+        """This browser's copy of the package a body is predicted in (when not drawn for all)."""
+        if self.app.draw_package:
+            return
+        if visible and self.package_nodes is None:
+            self.package_nodes = sc.add_package(self.client.scene, self.app.package, root="/kb/vehicle")
+        for node in (self.package_nodes or {}).values():
+            node.visible = visible
 
     def _pose_body(self, skeleton: Any, q: np.ndarray, what: str, verdicts: dict[str, str] | None = None) -> None:
         with self.lock, self.client.atomic():

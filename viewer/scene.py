@@ -319,9 +319,9 @@ def package_meshes(package: Any) -> dict[str, trimesh.Trimesh]:
     return meshes
 
 
-def add_package(scene: Any, package: Any) -> dict[str, Any]:
-    """The package's seat, wheel and pedals under ``/vehicle``."""
-    return {name: add_cabin_mesh(scene, mesh, name) for name, mesh in package_meshes(package).items()}
+def add_package(scene: Any, package: Any, root: str = "/vehicle") -> dict[str, Any]:
+    """The package's seat, wheel and pedals under ``root``."""
+    return {name: add_cabin_mesh(scene, mesh, name, root) for name, mesh in package_meshes(package).items()}
 
 
 def add_floor(scene: Any, *, z_m: float = 0.0) -> Any:
@@ -329,9 +329,9 @@ def add_floor(scene: Any, *, z_m: float = 0.0) -> Any:
                           shadow_opacity=0.0, position=(0.5, 0.0, z_m))
 
 
-def add_cabin_mesh(scene: Any, mesh: trimesh.Trimesh, name: str = "seat") -> Any:
-    """A loaded seat/cabin mesh (already in metres) at ``/vehicle/<name>``."""
-    return scene.add_mesh_simple(f"/vehicle/{name}", vertices=mesh.vertices.astype(np.float32),
+def add_cabin_mesh(scene: Any, mesh: trimesh.Trimesh, name: str = "seat", root: str = "/vehicle") -> Any:
+    """A loaded seat/cabin mesh (already in metres) at ``<root>/<name>``."""
+    return scene.add_mesh_simple(f"{root}/{name}", vertices=mesh.vertices.astype(np.float32),
                                  faces=mesh.faces.astype(np.uint32), color=(120, 125, 135), opacity=0.6,
                                  cast_shadow=False, receive_shadow=False)
 
