@@ -6,10 +6,13 @@ with Pinocchio's analytic joint Jacobians, warm-started from the previous frame 
 the joint limits (a joint at a limit that the step pushes further out is fixed for that step).
 A frame whose residual jumps (Gauss-Newton diverged) is refitted by Levenberg-Marquardt, as
 is the first frame, started from the neutral seated and the standing posture placed rigidly
-on the markers. The point Jacobian of every marker comes from one
-``computeJointJacobians`` call: the world-frame spatial columns ``(v_k, w_k)`` give
-``v_k + w_k x p_i`` for each marker ``i`` the degree of freedom ``k`` supports, computed for all
-markers at once (no per-marker Python loop).
+on the markers. Each Gauss-Newton iteration makes three Pinocchio calls and a few array
+products, with no per-marker or per-joint Python loop: the normal matrix ``J^T W J`` is the
+joint-space mass matrix of point masses ``w_i`` at the markers, so ``crba`` computes it (on a
+private copy of the kinematic tree carrying those masses), and returns the world-frame joint
+Jacobian columns ``(v_k, w_k)`` that give the point Jacobians ``v_k + w_k x p_i`` for ``J^T W r``
+and the step's marker motion; the static regressor gives every joint's ``[t R]`` for the
+marker positions.
 
 Markers the skeleton does not carry (clusters, regression joint centres, unknown labels) are
 registered: the first frames are fitted with the landmark markers, each extra marker's
@@ -87,14 +90,14 @@ def marker_set(skeleton: Skeleton, placements: Mapping[str, tuple[int, np.ndarra
     labels = tuple(placements)
     joint = np.array([placements[l][0] for l in labels], int)
     offset = np.array([placements[l][1] for l in labels], float).reshape(-1, 3)
-    support = np.zeros((len(labels), 1, model.nv))
-    for i, j in enumerate(joint):
-        for s in model.supports[int(j)]:
+    bodies, body_index = np.unique(joint, return_inverse=True)
+    rows = np.zeros((len(bodies), 1, model.nv))  # the DOFs that move each body
+    for row, body in zip(rows, bodies):
+        for s in model.supports[int(body)]:
             if s > 0:
                 jm = model.joints[s]
-                support[i, 0, jm.idx_v: jm.idx_v + jm.nv] = 1.0
-    bodies, body_index = np.unique(joint, return_inverse=True)
-    return MarkerSet(labels, joint, offset, support, tuple(int(b) for b in bodies), body_index)
+                row[0, jm.idx_v: jm.idx_v + jm.nv] = 1.0
+    return MarkerSet(labels, joint, offset, rows[body_index], tuple(int(b) for b in bodies), body_index)
 
 
 def skeleton_placements(skeleton: Skeleton, labels) -> dict[str, tuple[int, np.ndarray]]:
@@ -163,7 +166,8 @@ def _depth_first(model: pin.Model) -> tuple[pin.Model, np.ndarray, np.ndarray, n
         stack.extend(children[j][::-1])
     tree, new_id = pin.Model(), np.zeros(model.njoints, int)
     for j in order:
-        new_id[j] = tree.addJoint(int(new_id[model.parents[j]]), model.joints[j], model.jointPlacements[j], model.names[j])
+        parent = int(new_id[model.parents[j]])
+        new_id[j] = tree.addJoint(parent, model.joints[j], model.jointPlacements[j], model.names[j])
     q_perm, v_perm = np.empty(model.nq, int), np.empty(model.nv, int)
     for j in order:
         old, new = model.joints[j], tree.joints[int(new_id[j])]
@@ -224,7 +228,9 @@ class _Solver:
             place[4 * (body - 1) + 1 + k, np.arange(M)] = ms.offset[:, k]
         self._columns = np.flatnonzero((place != 0).any(axis=1))
         self._place = place[self._columns]
-        self._support = np.repeat(ms.support[:, :, self._v_perm], 3, axis=1)  # (M, 3, nv)
+        self._support = np.repeat(ms.support[:, 0, self._v_perm], 3, axis=0)  # (3M, nv)
+        # per marker rows [I, -[p]x] (3M, 6): point velocities from spatial ones
+        self._G = np.hstack([np.tile(np.eye(3), (M, 1)), np.zeros((3 * M, 3))])
         # dynamic parameters of a unit point mass at each marker, summed per body by weight
         self._points = np.array([pin.Inertia(1.0, o, np.zeros((3, 3))).toDynamicParameters() for o in ms.offset])
         self._bodies = tuple(int(b) for b in np.unique(body))
@@ -247,9 +253,8 @@ class _Solver:
 
     def _jacobian(self, P: np.ndarray) -> np.ndarray:
         """(3M, nv) marker point Jacobians ``v_k + w_k x p_i`` from the world joint Jacobians of the last crba."""
-        J6 = self._tree_data.J
-        wxp = ((P @ _MINUS_CROSS).reshape(-1, 3) @ J6[3:]).reshape(P.shape[0], 3, -1)  # w_k x p_i
-        return ((wxp + J6[:3]) * self._support).reshape(-1, J6.shape[1])
+        self._G[:, 3:] = (P @ _MINUS_CROSS).reshape(-1, 3)
+        return (self._G @ self._tree_data.J) * self._support
 
     def solve(self, q: np.ndarray, X: np.ndarray, present: np.ndarray, *, damping: float = 1e-6,
               max_iter: int | None = None, decay: float = 1.0) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -260,6 +265,7 @@ class _Solver:
         tree, nv = self._tree, self._tree.nv
         q = q[self._q_perm]
         wm = present.astype(float)
+        wm_col = wm[:, None]
         Xf = np.where(present[:, None], X, 0.0)
         prior = self.prior_diag[self._v_perm]
         if self.loss is None:
@@ -268,7 +274,8 @@ class _Solver:
         lam = damping
         for _ in range(max_iter or self.max_iter):
             P = self._positions(q)
-            E = (Xf - P) * wm[:, None]
+            E = Xf - P
+            E *= wm_col
             if self.loss is not None:
                 w = wm * _robust_weights(np.sqrt((E * E).sum(axis=1)), self.loss)
                 self._weigh(w)
@@ -283,15 +290,16 @@ class _Solver:
             # joints at a limit that the step pushes further out are fixed for this step
             # (active set), so the step and the convergence test see the feasible directions
             at_lo, at_hi = q[7:] <= self._lo, q[7:] >= self._hi
-            if at_lo.any() or at_hi.any():
+            if np.count_nonzero(at_lo) or np.count_nonzero(at_hi):  # (cheaper than .any())
                 blocked = (at_lo & (dq[6:] < 0)) | (at_hi & (dq[6:] > 0))
-                if blocked.any():
+                if np.count_nonzero(blocked):
                     idx = 6 + np.flatnonzero(blocked)
                     A[idx, :], A[:, idx], b[idx] = 0.0, 0.0, 0.0
                     A[idx, idx] = 1.0
                     dq = _solve_spd(A, b)
             q = pin.integrate(tree, q, dq)
-            np.minimum(np.maximum(q[7:], self._lo, out=q[7:]), self._hi, out=q[7:])
+            q7 = q[7:]
+            np.minimum(np.maximum(q7, self._lo, out=q7), self._hi, out=q7)  # np.clip, cheaper
             lam *= decay
             # converged when the step moves no marker by more than tol_m (1 mm): Gauss-Newton's
             # next step would be far below the marker noise. Tested in q-space instead, a split
@@ -299,8 +307,8 @@ class _Solver:
             if np.abs(Jf @ dq).max() < self.tol_m:
                 converged = True
                 break
-        r = np.sqrt(((X - P) ** 2).sum(axis=1))
-        return q[self._q_back], r, converged
+        d = X - P
+        return q[self._q_back], np.sqrt(np.einsum("ij,ij->i", d, d)), converged
 
     def residuals(self, q: np.ndarray, X: np.ndarray, present: np.ndarray) -> np.ndarray:
         """(M,) distance model-measured marker at ``q``, m; NaN where missing."""

@@ -24,11 +24,13 @@ seconds. Every residual is then linear in the parameters, ``r(x) = r0 + A x``.
 - Candidates (each adds its parameters to the base's): ``marker_offset`` (3, one marker),
   ``soft_tissue`` (3, a segment's markers translating with the adjacent joint's flexion),
   ``joint_centre`` (3, a hip or shoulder centre shifted in its parent's frame),
-  ``spine_dof`` (3, the upper thorax rotating about a mid-thoracic pivot with the trunk angles),
+  ``spine_dof`` (6, the upper thorax, with the head and arms it carries, turning about a
+  mid-thoracic pivot with the trunk angles and shifting with the trunk flexion),
   ``segment_scale`` (1, one limb segment's length). A family with several places (which marker,
   segment or joint) is searched by linear least squares on the whole trial and the best place
   competes; the held-out judgement then fits it on training frames only.
-- Free discrepancy: a constant and a slow cosine over the trial per marker and axis.
+- Free discrepancy: a constant per marker and axis, and a slow cosine over the trial per segment
+  and axis.
 """
 from __future__ import annotations
 
@@ -49,12 +51,14 @@ from posture.capture import read_capture
 from posture.fit import fit, register_markers, registry_segments, segment_joints, skeleton_placements
 from posture.types import Capture, Motion
 
-from .engine import BASE, Candidate, Problem
+from threadpoolctl import threadpool_limits
 
-__all__ = ["KinematicsCase", "kinematics_case", "read_trial", "EFFECTS", "N_FRAMES"]
+from .engine import BASE, Candidate, Diagnosis, Problem, diagnose
+
+__all__ = ["KinematicsCase", "kinematics_case", "diagnose_kinematics", "read_trial", "EFFECTS", "N_FRAMES"]
 
 #: frames sampled over the trial for the diagnosis (the noise floor uses every frame)
-N_FRAMES = 60
+N_FRAMES = 48
 BLOCK_FRAMES = 4
 N_PARTS = 5
 #: ridge of the one-step q refit, m^2 per rad^2 (the fit's weak posture prior)
@@ -66,7 +70,7 @@ DISCREPANCY_SCALE_M = 0.01
 OFFSET_BOUND_M = 0.06
 GAIN_BOUND_M_PER_RAD = 0.3
 SCALE_BOUND = 0.2
-SPINE_GAIN_BOUND = 2.0
+SPINE_GAIN_BOUND = 2.0  # rad per rad, and m per rad
 BASE_SCALE_PRIOR_SD = 0.05
 #: soft tissue of a segment follows this joint's flexion; joint centres searched; segments scaled
 SOFT_TISSUE_JOINT = {"thigh": "knee", "shank": "knee", "upper_arm": "elbow", "forearm": "elbow"}
@@ -246,6 +250,8 @@ class _Geometry:
     q: np.ndarray  # (F, nq)
     R: np.ndarray  # (F, M, 3, 3) marker joint rotations
     joint_R: np.ndarray  # (F, njoints, 3, 3) every joint frame's rotation
+    joint_origin: np.ndarray  # (F, njoints, 3) every joint frame's origin, m
+    positions: np.ndarray  # (F, M, 3) model marker positions, m
 
     def in_subtree(self, joint_id: int) -> np.ndarray:
         """(M,) markers moved by pinocchio joint ``joint_id``."""
@@ -319,25 +325,34 @@ def _fields_base_scale(g: _Geometry) -> list[np.ndarray]:
     return [sum(_fields_segment_scale(g, s)[0] for s in segment_joints(g.skeleton))]
 
 
-def _fields_spine(g: _Geometry) -> list[np.ndarray]:
-    """The thorax markers above a mid-thoracic pivot turn about it with the trunk angles."""
-    thorax_joint = segment_joints(g.skeleton)["thorax"]
-    mask = g.mk.joint == thorax_joint
-    if mask.sum() < 2:
-        return []
-    z = g.mk.offset[mask, 2]
-    pivot = np.array([0.0, 0.0, float(np.median(z))])
-    upper = mask & (g.mk.offset[:, 2] > pivot[2])
-    lever = g.mk.offset - pivot
+def _fields_spine(g: _Geometry, pivot_marker: int) -> list[np.ndarray]:
+    """The upper thorax (its markers above the pivot marker's height, and the head and arms it
+    carries) turns about a lateral line at that height with the trunk angles and shifts with the
+    trunk flexion (the pivot's depth): 3 rotation gains, then 3 translation gains, thorax frame."""
+    sk = g.skeleton
+    thorax_joint = segment_joints(sk)["thorax"]
+    on_thorax = g.mk.joint == thorax_joint
+    pivot = np.array([0.0, 0.0, float(g.mk.offset[pivot_marker, 2])])
+    carried = np.zeros(len(g.mk.labels), bool)
+    for j in range(2, sk.model.njoints):
+        if int(sk.model.parents[j]) == thorax_joint:
+            carried |= g.in_subtree(j)
+    upper = (on_thorax & (g.mk.offset[:, 2] > pivot[2])) | carried
+    R_th = g.joint_R[:, thorax_joint]  # (F, 3, 3)
+    # every moved marker's position in the thorax frame, relative to the pivot
+    lever = np.einsum("fji,fmj->fmi", R_th, g.positions - g.joint_origin[:, thorax_joint][:, None]) - pivot
+    coordinates = [c for c, _ in SPINE_AXES]
+    flexion = g.angle("lumbar", 0) + g.angle("thorax", 0)
     out = []
     for coordinate, axis in SPINE_AXES:
-        theta = g.angle("lumbar", [c for c, _ in SPINE_AXES].index(coordinate)) + \
-            g.angle("thorax", [c for c, _ in SPINE_AXES].index(coordinate))
+        k = coordinates.index(coordinate)
+        theta = g.angle("lumbar", k) + g.angle("thorax", k)
         e = np.zeros(3)
         e[axis] = 1.0
-        d = np.zeros(g.R.shape[:2] + (3,))
-        d[:, upper] = theta[:, None, None] * np.cross(e, lever[upper])[None]
-        out.append(d)
+        turn = np.einsum("fij,fmj->fmi", R_th, theta[:, None, None] * np.cross(e, lever))  # world
+        out.append(np.einsum("fmji,fmj->fmi", g.R, turn) * upper[None, :, None])
+    for axis in range(3):
+        out.append(g.world_to_local(R_th[:, :, axis] * flexion[:, None], upper))
     return out
 
 
@@ -354,8 +369,11 @@ def _options(g: _Geometry) -> dict[str, dict[str, list[np.ndarray]]]:
         "segment_scale": {f"{k}_{s}": _fields_segment_scale(g, f"{k}_{s}") for k in SCALED_SEGMENTS for s in SIDES
                           if f"{k}_{s}" in segs},
     }
-    spine = _fields_spine(g)
-    opts["spine_dof"] = {"thorax": spine} if spine else {}
+    # the missing joint's height: at one of the thorax markers, at least two thorax markers above
+    thorax = [i for i, s in enumerate(g.mk.segments) if s == "thorax"]
+    z = g.mk.offset[:, 2]
+    opts["spine_dof"] = {f"thorax_above_{g.mk.labels[i]}": _fields_spine(g, i) for i in thorax
+                         if sum(z[k] > z[i] for k in thorax) >= 2}
     # a place whose fields move no marker cannot be judged
     return {e: {p: f for p, f in o.items() if any(np.any(x != 0) for x in f)} for e, o in opts.items()}
 
@@ -365,7 +383,8 @@ _PARAMS = {
     "soft_tissue": lambda p: (f"{p}_gain_x_m_per_rad", f"{p}_gain_y_m_per_rad", f"{p}_gain_z_m_per_rad"),
     "joint_centre": lambda p: (f"{p}_dx_m", f"{p}_dy_m", f"{p}_dz_m"),
     "segment_scale": lambda p: (f"{p}_scale_change",),
-    "spine_dof": lambda p: tuple(f"upper_{p}_{c}_per_trunk_{c}" for c, _ in SPINE_AXES),
+    "spine_dof": lambda p: tuple(f"{p}_{c}_per_trunk_{c}" for c, _ in SPINE_AXES)
+    + tuple(f"{p}_d{a}_m_per_rad_flexion" for a in "xyz"),
 }
 _BOUNDS = {"marker_offset": OFFSET_BOUND_M, "soft_tissue": GAIN_BOUND_M_PER_RAD, "joint_centre": OFFSET_BOUND_M,
            "segment_scale": SCALE_BOUND, "spine_dof": SPINE_GAIN_BOUND}
@@ -398,6 +417,7 @@ def _linear_candidate(name: str, names: tuple[str, ...], design: np.ndarray, r0:
                      residuals=residuals, prior_sd=prior)
 
 
+@threadpool_limits.wrap(limits=1, user_api="blas")  # thin products: BLAS threads only contend
 def kinematics_case(capture: Capture, skeleton: Skeleton, *, motion: Motion | None = None, n_frames: int = N_FRAMES,
                     effects: tuple[str, ...] = EFFECTS) -> KinematicsCase:
     """Build the engine problem of a capture and its fit (fitted here unless ``motion`` is given).
@@ -426,11 +446,13 @@ def kinematics_case(capture: Capture, skeleton: Skeleton, *, motion: Motion | No
     F, M = len(frames), len(mk.labels)
     pos, R = np.empty((F, M, 3)), np.empty((F, M, 3, 3))
     joint_R = np.empty((F, model.njoints, 3, 3))
+    joint_o = np.empty((F, model.njoints, 3))
     G = np.empty((F, 3 * M, 3 * M))
     r0_local = np.empty((F, M, 3))
     for f, t in enumerate(frames):
         pos[f], R[f] = _poses(model, data, motion.q[t], mk)
         joint_R[f] = np.array([data.oMi[j].rotation for j in range(model.njoints)])
+        joint_o[f] = np.array([data.oMi[j].translation for j in range(model.njoints)])
         G[f] = _local_projector(model, data, motion.q[t], mk, present[t], pos[f], R[f])
         r0_local[f] = np.einsum("mji,mj->mi", R[f], np.nan_to_num(pos[f] - X[t]))
     keep = np.repeat(present[frames], 3, axis=1).reshape(-1)  # rows of present markers, frame-major
@@ -443,7 +465,7 @@ def kinematics_case(capture: Capture, skeleton: Skeleton, *, motion: Motion | No
     row_axis = np.tile(np.arange(3), F * M)[keep]
     sigma = sigma_m[row_marker]
     r0 = rows(r0_local)
-    g = _Geometry(skeleton, mk, motion.q[frames], R, joint_R)
+    g = _Geometry(skeleton, mk, motion.q[frames], R, joint_R, joint_o, pos)
 
     base_design = np.stack([rows(d) for d in _fields_base_scale(g)], axis=1)
     design = {BASE: base_design}
@@ -473,8 +495,13 @@ def kinematics_case(capture: Capture, skeleton: Skeleton, *, motion: Motion | No
                  f"{len(X)}; q refitted by one Gauss-Newton step per model")
 
     tau = (frames - frames[0]) / max(frames[-1] - frames[0], 1)
-    basis = np.concatenate([G, np.cos(np.pi * tau)[:, None, None] * G], axis=2)
-    basis = basis.reshape(F * 3 * M, -1)[keep]
+    # a constant per marker and axis, and a slow drift per segment and axis
+    seg_names = sorted(set(mk.segments))
+    by_segment = np.zeros((3 * M, 3 * len(seg_names)))
+    for i, s in enumerate(mk.segments):
+        by_segment[3 * i:3 * i + 3, 3 * seg_names.index(s):3 * seg_names.index(s) + 3] = np.eye(3)
+    drift = np.cos(np.pi * tau)[:, None, None] * (G @ by_segment)
+    basis = np.concatenate([G, drift], axis=2).reshape(F * 3 * M, -1)[keep]
     basis = basis[:, np.abs(basis).sum(axis=0) > 0]
     part = (row_frame // BLOCK_FRAMES) % N_PARTS
     problem = Problem(
@@ -496,3 +523,11 @@ def read_trial(path: str | Path, subject: Subject, *, static: str | Path | None 
 
         skeleton = personalise(skeleton, read_capture(static))
     return capture, skeleton
+
+
+def diagnose_kinematics(case: KinematicsCase, *, n_boot: int = 400, seed: int = 0) -> Diagnosis:
+    """:func:`posture.gap.engine.diagnose` of the case, with single-threaded BLAS: its products are
+    thin (a few parameter rows against thousands of residual rows), where BLAS threads only contend
+    (5-50x slower on a loaded 2-core machine)."""
+    with threadpool_limits(limits=1, user_api="blas"):
+        return diagnose(case.problem, n_boot=n_boot, seed=seed)

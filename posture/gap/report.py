@@ -1,8 +1,10 @@
 """``--report DIR``: a Markdown report of a gap diagnosis with its plots (PNG, matplotlib).
 
-Files: ``report.md``, ``curves.png`` (measured vs refitted base vs best augmented model, per
-output), ``residual_map.png`` (share of the gap per band and output), ``ranking.png`` (held-out
-error of every model against the noise floor), ``diagnosis.json``.
+Files: ``report.md``, ``curves.png`` (vibration: measured vs refitted base vs best augmented model,
+per output; kinematics: residual of the worst markers over the trial, base vs best augmented),
+``residual_map.png`` (vibration: share of the gap per band and output; kinematics: the markers on
+the body, sagittal and frontal views, coloured by their share of the gap), ``ranking.png``
+(held-out error of every model against the noise floor), ``diagnosis.json``.
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ import numpy as np  # noqa: E402
 from posture.atomic import atomic_path, write_json, write_text  # noqa: E402
 
 from .engine import BASE, DISCREPANCY, Diagnosis  # noqa: E402
+from .kinematics_domain import KinematicsCase  # noqa: E402
 from .vibration_domain import VibrationCase  # noqa: E402
 
 
@@ -89,6 +92,26 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
 
 
+def _verdict_text(diagnosis: Diagnosis) -> str:
+    v = diagnosis.verdict
+    return (f"**{v['effect']}** closes {100 * v['closure']:.0f} % of the held-out gap." if v["effect"] else
+            "No candidate effect is named." + (f" The data cannot separate the leading models; measure "
+                                                f"**{v['next_measurement']}** next." if not v["identifiable"]
+                                                and v["next_measurement"] else ""))
+
+
+def _ranking_table(diagnosis: Diagnosis) -> str:
+    return _table(["effect", "held-out error", "closure", "closure 95 % CI", "AICc"],
+                  [[f.effect, f"{f.heldout_error:.4g}", f"{f.closure:.3f}",
+                    f"{f.closure_ci[0]:.3f} to {f.closure_ci[1]:.3f}", f"{f.criterion:.1f}"] for f in diagnosis.ranking])
+
+
+def _gap_table(diagnosis: Diagnosis) -> str:
+    g = diagnosis.gap
+    return _table(["metric", "base (train)", "base (held out)", "noise floor"],
+                  [[g["metric"], f"{g['base_train']:.4g}", f"{g['base_heldout']:.4g}", f"{g['noise_floor']:.4g}"]])
+
+
 def write_report(out_dir: str | Path, diagnosis: Diagnosis, case: VibrationCase, *, source: str = "") -> Path:
     """Write the report folder; returns the path of ``report.md``."""
     out = Path(out_dir)
@@ -96,26 +119,96 @@ def write_report(out_dir: str | Path, diagnosis: Diagnosis, case: VibrationCase,
     plot_curves(case, diagnosis, out / "curves.png")
     plot_residual_map(diagnosis, out / "residual_map.png")
     plot_ranking(diagnosis, out / "ranking.png")
+    where = "## Where\n\n![residual map](residual_map.png)\n\n" + _table(
+        ["band (Hz)", "output", "share"],
+        [[f"{w['band_hz'][0]:g}-{w['band_hz'][1]:g}", w["output"], f"{w['share']:.2f}"] for w in diagnosis.where[:10]])
+    return _write_document(out, diagnosis, source, where, "", "## Curves\n\n![curves](curves.png)", case.notes)
+
+
+def _write_document(out: Path, diagnosis: Diagnosis, source: str, where: str, which_note: str, curves: str,
+                    notes) -> Path:
+    """``diagnosis.json`` and ``report.md``: verdict, gap, where, which (ranking), curves, notes."""
     write_json(out / "diagnosis.json", diagnosis.to_json())
-    g, v = diagnosis.gap, diagnosis.verdict
-    verdict = (f"**{v['effect']}** closes {100 * v['closure']:.0f} % of the held-out gap." if v["effect"] else
-               "No candidate effect is named." + (f" The data cannot separate the leading models; measure "
-                                                   f"**{v['next_measurement']}** next." if not v["identifiable"]
-                                                   and v["next_measurement"] else ""))
     text = "\n\n".join([
         f"# Sim-to-real gap: {diagnosis.domain}" + (f" ({source})" if source else ""),
-        f"Verdict: {verdict}",
-        "## Gap\n\n" + _table(["metric", "base (train)", "base (held out)", "noise floor"],
-                              [[g["metric"], f"{g['base_train']:.4f}", f"{g['base_heldout']:.4f}",
-                                f"{g['noise_floor']:.4f}"]]),
-        "## Where\n\n![residual map](residual_map.png)\n\n" + _table(
-            ["band (Hz)", "output", "share"],
-            [[f"{w['band_hz'][0]:g}-{w['band_hz'][1]:g}", w["output"], f"{w['share']:.2f}"] for w in diagnosis.where[:10]]),
-        "## Which\n\n![ranking](ranking.png)\n\n" + _table(
-            ["effect", "held-out error", "closure", "closure 95 % CI", "AICc"],
-            [[f.effect, f"{f.heldout_error:.4f}", f"{f.closure:.3f}", f"{f.closure_ci[0]:.3f} to {f.closure_ci[1]:.3f}",
-              f"{f.criterion:.1f}"] for f in diagnosis.ranking]),
-        "## Curves\n\n![curves](curves.png)",
-        "## Notes\n\n" + "\n".join(f"- {n}" for n in case.notes),
+        f"Verdict: {_verdict_text(diagnosis)}",
+        "## Gap\n\n" + _gap_table(diagnosis),
+        where,
+        "## Which\n\n![ranking](ranking.png)\n\n" + _ranking_table(diagnosis) + which_note,
+        curves,
+        "## Notes\n\n" + "\n".join(f"- {n}" for n in notes),
     ]) + "\n"
     return write_text(out / "report.md", text)
+
+
+# --- kinematics ---------------------------------------------------------------------------------
+
+def plot_marker_map(case: KinematicsCase, diagnosis: Diagnosis, path: Path) -> None:
+    """Markers on the body (mean model position over the sampled frames), sagittal and frontal
+    views, coloured by their share of the gap; the five largest named."""
+    share = dict.fromkeys(case.labels, 0.0)
+    share.update({w["marker"]: w["share"] for w in diagnosis.where})
+    values = np.array([share[l] for l in case.labels])
+    xyz = np.nanmean(case.positions_m, axis=0)
+    top = np.argsort(values)[::-1][:5]
+    fig, axes = plt.subplots(1, 2, figsize=(9, 5))
+    for ax, (h, name) in zip(axes, ((0, "forward x (m)"), (1, "left y (m)"))):
+        sc = ax.scatter(xyz[:, h], xyz[:, 2], c=values, cmap="magma_r", vmin=0, vmax=max(values.max(), 1e-9),
+                        s=30 + 300 * values, edgecolors="k", linewidths=0.4)
+        for i in top:
+            if values[i] > 0:
+                ax.annotate(case.labels[i], (xyz[i, h], xyz[i, 2]), fontsize=7, xytext=(4, 2),
+                            textcoords="offset points")
+        ax.set_xlabel(name)
+        ax.set_ylabel("up z (m)")
+        ax.set_aspect("equal", adjustable="datalim")
+    axes[0].set_title("sagittal")
+    axes[1].set_title("frontal")
+    fig.colorbar(sc, ax=axes, label="share of the gap")
+    _save(fig, path)
+
+
+def plot_marker_residuals(case: KinematicsCase, diagnosis: Diagnosis, path: Path, n_markers: int = 3) -> None:
+    """Residual length of the worst markers at each sampled frame: refitted base vs best candidate."""
+    best = _best_named(diagnosis)
+    worst = [w["marker"] for w in diagnosis.where[:n_markers]] or list(case.labels[:1])
+    base = case.residual_of(BASE, diagnosis.fits[BASE])
+    aug = case.residual_of(best, diagnosis.fits[best]) if best else None
+    fig, axes = plt.subplots(1, len(worst), figsize=(4.2 * len(worst), 3.2), squeeze=False)
+    for ax, label in zip(axes[0], worst):
+        m = case.labels.index(label)
+        for r, style, name in ((base, "--", "base refit"), (aug, "-", f"base + {best}")):
+            if r is None:
+                continue
+            rows = case.row_marker == m
+            length = np.sqrt(np.bincount(case.row_frame[rows], r[rows] ** 2, minlength=len(case.frames)))
+            ax.plot(case.frames, 1000 * length, style, label=name)
+        ax.axhline(1000 * np.sqrt(3) * case.sigma_m[m], color="k", ls=":", label="noise")
+        ax.set_xlabel("frame")
+        ax.set_ylabel("residual (mm)")
+        ax.set_title(label)
+    axes[0][0].legend(fontsize=7)
+    _save(fig, path)
+
+
+def write_kinematics_report(out_dir: str | Path, diagnosis: Diagnosis, case: KinematicsCase, *,
+                            source: str = "") -> Path:
+    """Write the kinematics report folder; returns the path of ``report.md``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    plot_marker_map(case, diagnosis, out / "residual_map.png")
+    plot_marker_residuals(case, diagnosis, out / "curves.png")
+    plot_ranking(diagnosis, out / "ranking.png")
+    residual = diagnosis.base_residual
+    by_segment = case.shares(residual, "segment")
+    by_frames = case.shares(residual, "frames")
+    where = "## Where\n\n![markers on the body](residual_map.png)\n\n" + "\n\n".join([
+        _table(["marker", "segment", "share"],
+               [[w["marker"], w["segment"], f"{w['share']:.2f}"] for w in diagnosis.where[:10]]),
+        _table(["segment", "share"], [[w["segment"], f"{w['share']:.2f}"] for w in by_segment[:8]]),
+        _table(["frames", "share"], [[f"{w['frames'][0]}-{w['frames'][1]}", f"{w['share']:.2f}"] for w in by_frames[:6]]),
+    ])
+    which = "\n\nPlaces searched: " + ", ".join(f"{e} at {p}" for e, p in case.choices.items()) + "."
+    return _write_document(out, diagnosis, source, where, which, "## Worst markers\n\n![residuals](curves.png)",
+                           case.notes)
+

@@ -1,12 +1,14 @@
 """Proof on withheld effects: inject one effect (or none) in a ground-truth body, hide it, score the diagnosis.
 
-The truth comes from :mod:`posture.gap.simulate`, written apart from the candidate augmentations of
-:mod:`posture.gap.vibration_domain`. A case scores:
+The truth comes from :mod:`posture.gap.simulate` (vibration) and :mod:`posture.gap.simulate_kinematics`
+(kinematics), written apart from the candidate augmentations of :mod:`posture.gap.vibration_domain`
+and :mod:`posture.gap.kinematics_domain`. A case scores:
 
 - ``ranked_first``: the injected effect leads the named candidates of the ranking;
 - ``named``: the verdict names it (``false_alarm`` for a null case that names anything);
 - ``where_hit``: the output the effect changes most is the output of one of the top three places
-  (band and output) of the reported gap;
+  (band and output) of the reported gap; in kinematics, the segment of one of the top three
+  markers is a segment the effect moves;
 - ``closure``: held-out gap closure of the leading candidate.
 """
 from __future__ import annotations
@@ -16,7 +18,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from skeletons.build import build_skeleton
+from skeletons.errors import GapError
+from skeletons.types import Subject
+
+from . import simulate_kinematics as sk_truth
 from .engine import BASE, DISCREPANCY, diagnose
+from .kinematics_domain import diagnose_kinematics, kinematics_case
 from .simulate import EFFECT_SIZES, draw_truth, effect_snr, simulate_measurement, truth_response
 from .vibration_domain import check_measurement, vibration_case
 
@@ -26,6 +34,8 @@ NOISE = 0.03
 REPEATS = 3
 #: an effect counts as above the noise floor when it moves the averaged curves by >= 1 sigma RMS
 SNR_MIN = 1.0
+#: frames of a simulated kinematics trial the diagnosis samples
+KINEMATIC_FRAMES = 36
 SELFTEST_COLUMNS = ("seed", "injected", "size", "snr", "ranked_first", "leader", "named", "verdict_effect",
                     "identifiable", "next_measurement", "where_hit", "closure", "false_alarm")
 
@@ -76,14 +86,58 @@ def run_case(effect: str | None, seed: int, *, size: float | None = None,
     }
 
 
+def _selftest_subject(rng: np.random.Generator) -> Subject:
+    sex = str(rng.choice(["female", "male"]))
+    stature = float(rng.uniform(1.55, 1.80) if sex == "female" else rng.uniform(1.65, 1.95))
+    return Subject(stature_m=stature, mass_kg=float(24.0 * stature ** 2 * rng.uniform(0.85, 1.2)), sex=sex,
+                   name=f"selftest_{sex}")
+
+
+def run_kinematics_case(effect: str | None, seed: int, *, size: float | None = None, n_boot: int = 100,
+                        noise_sd_m: float = sk_truth.NOISE_SD_M, n_frames: int = KINEMATIC_FRAMES) -> dict[str, Any]:
+    """One kinematics injection: a random subject's driving-like trial with the effect built into the
+    truth's geometry, fitted with the subject's plain skeleton, diagnosed with the effect hidden, scored.
+
+    ``snr``: RMS over every marker and frame of the effect's displacement, in noise sigmas.
+    """
+    rng = np.random.default_rng(seed)
+    subject = _selftest_subject(rng)
+    truth = sk_truth.draw_truth(rng, effect, size, build_skeleton(subject))
+    capture, skeleton, moved = sk_truth.simulate_trial(subject, truth, rng, noise_sd_m=noise_sd_m)
+    case = kinematics_case(capture, skeleton, n_frames=n_frames)
+    d = diagnose_kinematics(case, n_boot=n_boot, seed=seed)
+    named = [f for f in d.ranking if f.effect not in (BASE, DISCREPANCY)]
+    leader = named[0]
+    true_segments = truth.true_segments(skeleton)
+    return {
+        "seed": seed, "injected": effect or "none", "size": truth.size,
+        "snr": float(np.sqrt(np.mean(moved ** 2)) / noise_sd_m),
+        "ranked_first": bool(effect is not None and leader.effect == effect), "leader": leader.effect,
+        "named": bool(effect is not None and d.verdict["effect"] == effect),
+        "verdict_effect": d.verdict["effect"] or "none", "identifiable": bool(d.verdict["identifiable"]),
+        "next_measurement": d.verdict["next_measurement"] or "",
+        "where_hit": bool(true_segments & {w["segment"] for w in d.where[:3]}), "closure": leader.closure,
+        "false_alarm": bool(effect is None and d.verdict["effect"] is not None),
+    }
+
+
 def run_selftest(*, seed: int = 0, n: int = 1, effects: tuple[str, ...] | None = None,
-                 include_null: bool = True, outputs: tuple[str, ...] = ALL_OUTPUTS, n_freq: int = 16) -> pd.DataFrame:
-    """``n`` cases per effect (random sizes) and ``n`` null cases; one row per case (``SELFTEST_COLUMNS``)."""
-    effects = tuple(EFFECT_SIZES) if effects is None else effects
+                 include_null: bool = True, outputs: tuple[str, ...] = ALL_OUTPUTS, n_freq: int = 16,
+                 domain: str = "vibration") -> pd.DataFrame:
+    """``n`` cases per effect (random sizes) and ``n`` null cases; one row per case (``SELFTEST_COLUMNS``).
+
+    ``domain``: ``"vibration"`` (``outputs`` and ``n_freq`` apply) or ``"kinematics"``.
+    """
+    if domain not in ("vibration", "kinematics"):
+        raise GapError(f"selftest: domain {domain!r} is unknown. Use 'vibration' or 'kinematics'.")
+    sizes = sk_truth.EFFECT_SIZES if domain == "kinematics" else EFFECT_SIZES
+    effects = tuple(sizes) if effects is None else effects
     rows = []
     for i in range(n):
         for j, eff in enumerate(effects + ((None,) if include_null else ())):
-            rows.append(run_case(eff, seed * 1000 + i * 31 + j, outputs=outputs, n_freq=n_freq))
+            case_seed = seed * 1000 + i * 31 + j
+            rows.append(run_kinematics_case(eff, case_seed) if domain == "kinematics"
+                        else run_case(eff, case_seed, outputs=outputs, n_freq=n_freq))
     return pd.DataFrame(rows, columns=list(SELFTEST_COLUMNS))
 
 

@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from skeletons.build import build_skeleton
+from skeletons.errors import GapError
 from skeletons.markers import registry
 from skeletons.skeleton import Skeleton
 from skeletons.types import Subject
@@ -34,7 +35,7 @@ from skeletons.types import Subject
 from posture.types import Capture
 
 NOISE_SD_M = 0.001
-RATE_HZ = 50.0
+RATE_HZ = 40.0
 DURATION_S = 4.0
 #: effect -> (size name, size range); sizes are drawn uniformly (the segment scale with a random sign)
 EFFECT_SIZES = {
@@ -101,6 +102,8 @@ def draw_truth(rng: np.random.Generator, effect: str | None, size: float | None,
     """A random place and size of ``effect`` (``None``: no effect)."""
     if effect is None:
         return KinematicTruth(None)
+    if effect not in EFFECT_SIZES:
+        raise GapError(f"kinematics selftest: unknown effect {effect!r}. Use one of {', '.join(EFFECT_SIZES)}.")
     lo, hi = EFFECT_SIZES[effect][1]
     s = float(rng.uniform(lo, hi)) if size is None else float(size)
     side = str(rng.choice(SIDES))
@@ -115,9 +118,7 @@ def draw_truth(rng: np.random.Generator, effect: str | None, size: float | None,
     if effect == "soft_tissue":
         return KinematicTruth(effect, s, f"{rng.choice(SOFT_TISSUE_SEGMENTS)}_{side}", tuple(_unit(rng)),
                               extra={"seed": int(rng.integers(1 << 30))})
-    if effect == "spine_dof":
-        return KinematicTruth(effect, s, "thorax")
-    raise ValueError(effect)
+    return KinematicTruth(effect, s, "thorax")  # spine_dof
 
 
 def simulated_labels(skeleton: Skeleton) -> tuple[str, ...]:

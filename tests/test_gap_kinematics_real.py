@@ -1,0 +1,50 @@
+"""``posture gap kinematics`` on a real capture (Plug-in Gait, BTK sample, with its static trial):
+the run completes, the JSON document has the issue's keys, the report folder is written."""
+import json
+
+import pytest
+
+from posture.cli import main
+from skeletons.datafiles import data_path
+
+PIG = "mocap/BTKData/Input/C3DSamples/PiG"
+
+
+@pytest.mark.slow
+def test_plug_in_gait_json_and_report(tmp_path, capsys):
+    motion, static = data_path(f"{PIG}/PiG_Motion-FlatFoot-Full.c3d"), data_path(f"{PIG}/PiG_Calibration-FlatFoot-Full.c3d")
+    assert main(["gap", "kinematics", str(motion), "--stature", "1.505", "--mass", "47.5", "--sex", "female",
+                 "--static", str(static), "--json", "--report", str(tmp_path / "rep")]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert list(doc) == ["domain", "gap", "where", "ranking", "verdict"] and doc["domain"] == "kinematics"
+    g = doc["gap"]
+    assert g["metric"] == "rms_marker_residual_m"
+    assert 0.001 < g["base_train"] < 0.03 and g["base_heldout"] > g["noise_floor"] > 0
+    assert all(set(w) == {"marker", "segment", "share"} for w in doc["where"])
+    shares = [w["share"] for w in doc["where"]]
+    assert shares == sorted(shares, reverse=True) and sum(shares) == pytest.approx(1.0)
+    effects = [r["effect"] for r in doc["ranking"]]
+    assert set(effects) == {"base_refit", "discrepancy", "marker_offset", "soft_tissue", "joint_centre",
+                            "spine_dof", "segment_scale"}
+    assert all(set(r) == {"effect", "heldout_error", "closure", "closure_ci", "criterion", "params"}
+               for r in doc["ranking"])
+    errors = [r["heldout_error"] for r in doc["ranking"]]
+    assert errors == sorted(errors)
+    base = next(r for r in doc["ranking"] if r["effect"] == "base_refit")
+    assert base["closure"] == 0.0 and list(base["params"]) == ["overall_scale_change"]
+    assert set(doc["verdict"]) == {"effect", "closure", "identifiable", "next_measurement"}
+    assert doc["verdict"]["effect"] in (None, *effects)
+    rep = tmp_path / "rep"
+    assert {p.name for p in rep.iterdir()} == {"report.md", "residual_map.png", "curves.png", "ranking.png",
+                                               "diagnosis.json"}
+    text = (rep / "report.md").read_text()
+    assert "# Sim-to-real gap: kinematics (PiG_Motion-FlatFoot-Full.c3d)" in text
+    assert doc["where"][0]["marker"] in text
+    assert json.loads((rep / "diagnosis.json").read_text())["gap"] == pytest.approx(g)
+
+
+def test_missing_capture_is_a_one_line_error(tmp_path, capsys):
+    assert main(["gap", "kinematics", str(tmp_path / "none.c3d"), "--stature", "1.7", "--mass", "70",
+                 "--sex", "male"]) != 0
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "none.c3d" in err
