@@ -76,12 +76,17 @@ def run(cohort, workdir: Path) -> dict:
                 _first_frame_s(ctx, f"http://127.0.0.1:{peer.get_port()}/")  # warm the browser once
                 peer_first = _first_frame_s(ctx, f"http://127.0.0.1:{peer.get_port()}/")
                 ours_first = _first_frame_s(ctx, app.url)
+                before = set(app.sessions)
                 page = ctx.new_page()
                 page.goto(app.url)
                 deadline = time.perf_counter() + 30
-                while not app.sessions and time.perf_counter() < deadline:
+                session = None
+                while session is None and time.perf_counter() < deadline:
+                    fresh = [s for cid, s in list(app.sessions.items()) if cid not in before]
+                    session = next((s for s in fresh if s.trial is not None), None)
                     time.sleep(0.05)
-                session = next(iter(app.sessions.values()))
+                if session is None:
+                    raise RuntimeError(f"{app.url}: no viewer session with the trial within 30 s")
                 # playback as a user presses play: frames shown per second of wall time
                 session.playback.play()
                 time.sleep(min(5.0, 0.9 * session.trial.n_frames / session.trial.rate_hz))

@@ -140,7 +140,8 @@ def _warnings(capture: Capture, motion: Motion, contacts: pd.DataFrame, seated: 
 def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: str | os.PathLike | None = None,
                   grf: str | os.PathLike | None = None, out_dir: str | os.PathLike,
                   cutoff_hz: float | None = DEFAULT_CUTOFF_HZ, wheel: bool = False,
-                  comfort_source: str = "consensus") -> dict[str, Any]:
+                  comfort_source: str = "consensus",
+                  subjects_dir: str | os.PathLike | None = None) -> dict[str, Any]:
     """Process one capture and write its results folder.
 
     Parameters
@@ -153,6 +154,9 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
     cutoff_hz : low-pass cut-off of the joint coordinates before inverse dynamics.
     wheel : the hands hold a steering wheel (bilateral hand contacts).
     comfort_source : comfort ranges (``posture.comfort.load_ranges``).
+    subjects_dir : where a subject's personalisation from ``static`` is kept and reused by the
+        subject's other trials (``posture.scale.personalise_cached``); the trial folder always
+        gets its own ``personalisation.json``.
 
     Returns
     -------
@@ -182,10 +186,14 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
 
     capture = read_capture(capture_path)
     skeleton = build_skeleton(subject)
+    personalisation = None
     if static is not None:
-        from .scale import personalise
+        from .scale import personalise_cached, save_personalisation
 
-        skeleton = personalise(skeleton, read_capture(static))
+        skeleton, reused = personalise_cached(skeleton, static, static_sha256=file_sha256(static),
+                                              cache_dir=subjects_dir)
+        personalisation = "reused" if reused else "fitted"
+        save_personalisation(out / "personalisation.json", skeleton)
     motion = fit(capture, skeleton)
 
     angles = joint_angles(skeleton, motion)
@@ -227,7 +235,8 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
         "capture": {"file": str(capture_path.resolve()), "sha256": file_sha256(capture_path),
                     "format": capture.metadata.get("format", capture_path.suffix.lstrip(".").lower()),
                     "rate_hz": capture.rate_hz, "markers": capture.n_markers},
-        "static": None if static is None else {"file": str(static.resolve()), "sha256": file_sha256(static)},
+        "static": None if static is None else {"file": str(static.resolve()), "sha256": file_sha256(static),
+                                               "personalisation": personalisation},
         "grf": None if grf is None else {"file": str(grf.resolve()), "sha256": file_sha256(grf)},
         "frames": motion.n_frames,
         "seated_frames": int(seated.sum()),
@@ -253,6 +262,11 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
     return summary
 
 
+#: folder of a batch's results where each subject's personalisation is kept (not a trial folder)
+SUBJECTS_FOLDER = "subjects"
+
+
 def process_manifest_trial(trial, trial_dir: str | os.PathLike, **options: Any) -> Mapping[str, Any]:
     """The batch runner's default trial function: one manifest row through :func:`process_trial`."""
+    options = {"subjects_dir": Path(trial_dir).parent / SUBJECTS_FOLDER, **options}
     return process_trial(trial.capture, trial.subject, static=trial.static, grf=trial.grf, out_dir=trial_dir, **options)

@@ -32,7 +32,7 @@ from .atomic import write_json
 from .fit import registry_segments, segment_joints, skeleton_placements, fit_frames, marker_set, register_markers
 from .types import Capture
 
-__all__ = ["personalise", "save_personalisation", "load_personalisation", "SCALE_KINDS"]
+__all__ = ["personalise", "personalise_cached", "save_personalisation", "load_personalisation", "SCALE_KINDS"]
 
 #: segment kinds scaled together (left and right share one factor)
 SCALE_KINDS = ("pelvis", "lumbar", "thorax", "head", "upper_arm", "forearm", "hand", "thigh", "shank", "foot")
@@ -176,3 +176,34 @@ def load_personalisation(path: str | os.PathLike) -> Skeleton:
             "Write it again with posture.scale.save_personalisation."
         ) from None
     return build_skeleton(subject, scale=scale, marker_offsets=offsets)
+
+
+def _cache_key(subject: Subject, static_sha256: str) -> str:
+    safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in subject.name)
+    return (f"{safe}_{subject.sex}_{subject.stature_m:.3f}m_{subject.mass_kg:.1f}kg_"
+            f"{subject.population}_{static_sha256[:16]}.json")
+
+
+def personalise_cached(skeleton: Skeleton, static_path: str | os.PathLike, *, static_sha256: str,
+                       cache_dir: str | os.PathLike | None = None) -> tuple[Skeleton, bool]:
+    """``personalise`` once per subject and static trial; later calls reuse the saved result.
+
+    The personalisation of a subject (name, body and segment tables) from one static trial
+    (its sha256) is kept in ``cache_dir`` as ``save_personalisation`` JSON, so the motion trials
+    of that subject in a batch are scaled alike and the static fit runs once. Returns the
+    skeleton and whether it came from the cache.
+    """
+    from .capture import read_capture
+
+    path = None if cache_dir is None else Path(cache_dir) / _cache_key(skeleton.subject, static_sha256)
+    if path is not None and path.is_file():
+        try:
+            cached = load_personalisation(path)
+            if cached.subject == skeleton.subject:
+                return cached, True
+        except SkeletonError:
+            pass  # unreadable (e.g. written by an older version): personalise again and replace it
+    out = personalise(skeleton, read_capture(static_path))
+    if path is not None:
+        save_personalisation(path, out)
+    return out, False

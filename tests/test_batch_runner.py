@@ -176,3 +176,24 @@ def test_bad_scheduler_address_is_one_clear_error(tmp_path):
     trials = read_manifest(make_manifest(tmp_path, n_good=1, bad=False))
     with pytest.raises(BatchError, match="--scheduler tcp://127.0.0.1:9: cannot connect"):
         run_batch(trials, tmp_path / "o", count_trial, scheduler="tcp://127.0.0.1:9", progress=False)
+
+
+def blas_threads_trial(trial, trial_dir: Path) -> dict:
+    """Records how many BLAS threads the worker may use."""
+    from threadpoolctl import threadpool_info
+
+    threads = max((p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"), default=1)
+    summary = {"trial": trial.name, "blas_threads": threads}
+    write_json(trial_dir / "summary.json", summary)
+    return summary
+
+
+def test_pool_workers_use_one_blas_thread_each(tmp_path):
+    # two workers each with multi-threaded BLAS oversubscribe a 2-core machine (trials 35 % slower)
+    from threadpoolctl import threadpool_limits
+
+    trials = read_manifest(make_manifest(tmp_path, n_good=2, bad=False))
+    with threadpool_limits(limits=2, user_api="blas"):  # what forked workers would inherit
+        run_batch(trials, tmp_path / "out", blas_threads_trial, workers=2, progress=False)
+    for t in trials:
+        assert json.loads((tmp_path / "out" / t.name / "summary.json").read_text())["blas_threads"] == 1

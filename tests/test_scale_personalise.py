@@ -81,3 +81,25 @@ def test_static_without_skeleton_markers_is_refused(subject) -> None:
     cap = Capture(labels=("X1", "X2"), positions_m=np.zeros((3, 2, 3)), rate_hz=100.0, source="static.trc")
     with pytest.raises(FitError, match="static.trc: only 0 markers of the static trial"):
         personalise(build_skeleton(subject), cap)
+
+
+def test_a_subjects_personalisation_is_fitted_once_and_reused(subject, truth, tmp_path) -> None:
+    from posture.capture import write_trc
+    from posture.scale import personalise_cached
+
+    q = pin.neutral(truth.model)
+    q[2] = 1.0
+    static = capture_of(truth, np.repeat(q[None], 12, axis=0))
+    path = write_trc(tmp_path / "static.trc", static.select([l for l in static.labels if not l.endswith(("FIN", "MC5"))]))
+    base = build_skeleton(subject)
+    first, reused_first = personalise_cached(base, path, static_sha256="ab" * 32, cache_dir=tmp_path / "subjects")
+    second, reused_second = personalise_cached(base, path, static_sha256="ab" * 32, cache_dir=tmp_path / "subjects")
+    assert (reused_first, reused_second) == (False, True)
+    assert len(list((tmp_path / "subjects").glob("*.json"))) == 1
+    assert dict(second.scale) == pytest.approx(dict(first.scale))
+    d1, d2 = first.model.createData(), second.model.createData()
+    p1, p2 = first.marker_positions(q, d1), second.marker_positions(q, d2)
+    assert max(np.linalg.norm(p1[m] - p2[m]) for m in p1) < 1e-9
+    # another static trial (another hash) is personalised anew
+    _, reused_other = personalise_cached(base, path, static_sha256="cd" * 32, cache_dir=tmp_path / "subjects")
+    assert reused_other is False
