@@ -382,3 +382,52 @@ def write_prediction(prediction: Prediction, out_dir: str | os.PathLike) -> dict
     }
     write_json(out / "summary.json", summary)
     return summary
+
+
+#: pose_from_angles: weight of staying near the start posture, per degree of coordinate change
+#: (small: the 20 angles decide; the prior only fixes what no angle constrains, e.g. axial rotations)
+POSE_PRIOR_PER_DEG = 0.05
+
+
+def pose_from_angles(skeleton: Skeleton, angles_deg: Mapping[str, float], *, q_start: np.ndarray | None = None,
+                     iterations: int = 12) -> tuple[np.ndarray, float]:
+    """A configuration whose 20 angles match ``angles_deg`` (e.g. a knowledge-base prediction).
+
+    Damped Gauss-Newton on (angles(q) - target) over the pelvis orientation and every joint
+    coordinate (translation kept), the Jacobian by finite differences in one vectorised call of
+    ``joint_angles``; NaN or missing targets are ignored; joint limits respected.
+
+    Returns
+    -------
+    q : (nq,) configuration
+    worst_deg : largest remaining |angle - target| over the given angles, deg
+    """
+    model = skeleton.model
+    q = _clip(model, skeleton.neutral_q() if q_start is None else skeleton.check_q(q_start).copy())
+    target = np.array([float(angles_deg.get(a, np.nan)) for a in ANGLE_NAMES])
+    use = np.isfinite(target)
+    if not use.any():
+        return q, 0.0
+    free = np.arange(3, model.nv)  # pelvis rotation and joints; the pelvis position stays
+    eps = 1e-4
+    q0 = q.copy()
+    lam = 1e-2
+    for _ in range(iterations):
+        steps = np.zeros((len(free), model.nv))
+        steps[np.arange(len(free)), free] = eps
+        batch = np.vstack([q] + [pin.integrate(model, q, s) for s in steps])
+        A = _angles(skeleton, batch)
+        r = (A[0] - target)[use]
+        J = ((A[1:] - A[0]) / eps).T[use]  # (angles, free) deg per rad
+        J = np.nan_to_num(J)
+        prior = POSE_PRIOR_PER_DEG * np.degrees(pin.difference(model, q0, q)[free])
+        H = J.T @ J + (POSE_PRIOR_PER_DEG * np.degrees(1.0)) ** 2 * np.eye(len(free))
+        g = J.T @ np.nan_to_num(r) + POSE_PRIOR_PER_DEG * np.degrees(1.0) * prior
+        dx = np.linalg.solve(H + lam * np.diag(np.diag(H)), -g)
+        step = np.zeros(model.nv)
+        step[free] = dx
+        q = _clip(model, pin.integrate(model, q, step))
+        if np.abs(dx).max() < 1e-5:
+            break
+    final = _angles(skeleton, q)[0]
+    return q, float(np.nanmax(np.abs(final - target)[use]))

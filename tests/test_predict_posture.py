@@ -140,3 +140,22 @@ def test_task_jacobians_match_finite_differences(sedan):
         col = sk.model.nv if i == "s" else i
         for (name, _, r0, J), (_, _, r1, _) in zip(items, shifted):
             assert np.allclose((r1 - r0) / h, J[:, col], atol=1e-4), (name, i)
+
+
+def test_pose_from_angles_reproduces_given_angles() -> None:
+    from posture.angles import angles_at
+    from posture.predict import pose_from_angles
+    from skeletons import Subject, build_skeleton
+
+    sk = build_skeleton(Subject(1.62, 58.0, "female"))
+    rng = np.random.default_rng(3)
+    q = sk.neutral_q()
+    lo, hi = sk.model.lowerPositionLimit[7:], sk.model.upperPositionLimit[7:]
+    q[7:] = np.clip(q[7:] + rng.normal(0, 0.15, q.size - 7), lo, hi)
+    target = angles_at(sk, q)
+    target["neck_flexion"] = float("nan")  # unknown targets are ignored
+    posed, worst = pose_from_angles(sk, target)
+    got = angles_at(sk, posed)
+    assert worst < 0.2
+    assert all(abs(got[a] - v) < 0.2 for a, v in target.items() if np.isfinite(v))
+    assert np.all(posed[7:] >= lo - 1e-12) and np.all(posed[7:] <= hi + 1e-12)

@@ -377,6 +377,16 @@ def test_kb_tab_shows_prediction_uncertainty_and_extrapolation(app_factory, tmp_
         s.panels.kb.stature.value = 2.05
         assert "Extrapolation" in s.panels.kb.info.content
         assert s.manikin.skeleton.subject.stature_m == pytest.approx(2.05)
+        # the manikin takes the knowledge base's predicted posture: its knee is the predicted knee
+        from posture.angles import angles_at
+
+        s.panels.kb.stature.value = 1.75
+        stature, mass, sex = s.panels.kb.body()
+        predicted = app.source.kb.query(stature_m=stature, mass_kg=mass, sex=sex).to_dict()["angles_deg"]
+        assert "knowledge-base posture" in s.panels.kb.info.content
+        shown = angles_at(s.manikin.skeleton, s.manikin.q)
+        for angle in ("knee_l", "trunk_thigh_r", "elbow_l"):
+            assert shown[angle] == pytest.approx(predicted[angle], abs=0.5)
     finally:
         s.close()
 

@@ -263,12 +263,17 @@ class Session:
                 return
             self.body_text = kb_text
             from_trial = self.manikin is None or self.showing.startswith(("trial", "nothing"))
-            q = self.app.seated_q(skeleton)
-            self._pose_body(skeleton, q, "neutral seated posture" + (" (predicting ...)" if self.predictor else ""))
+            kb_pose = self.app.kb_posture(skeleton, stature_m, mass_kg, sex)
+            if kb_pose is not None:  # the knowledge base's predicted posture (0.1-0.2 s)
+                q, what, verdicts = kb_pose
+                self._pose_body(skeleton, q, what, verdicts)
+            else:
+                q = self.app.seated_q(skeleton)
+                self._pose_body(skeleton, q, "neutral seated posture" + (" (predicting ...)" if self.predictor else ""))
             self._show_package(True)
             if from_trial:
                 self.aim_camera(q)
-        if self.predictor is not None:
+        if self.predictor is not None and kb_pose is None:
             self.predictor.submit(skeleton)
         self.show_vibration()
 
@@ -518,6 +523,20 @@ class ViewerApp:
         out = f"; outside comfort range: {', '.join(outside)}" if outside else "; every ranged angle inside its comfort range"
         return p.q, (f"predicted in package {self.package.name} (seat travel {p.seat_travel_fraction:.2f}"
                      f"{index_text}{unmet}{out})"), verdicts
+
+    def kb_posture(self, skeleton: Any, stature_m: float, mass_kg: float, sex: str
+                   ) -> tuple[np.ndarray, str, dict[str, str]] | None:
+        """(q, description, verdicts) of the knowledge base's predicted angles for this body, posed
+        on the skeleton by ``posture.predict.pose_from_angles``; None without a knowledge base."""
+        kb = self.source.kb
+        predict = _optional("posture.predict")
+        if kb is None or predict is None:
+            return None
+        d = kb.query(stature_m=stature_m, mass_kg=mass_kg, sex=sex).to_dict()
+        q, worst = predict.pose_from_angles(skeleton, d["angles_deg"], q_start=self.seated_q(skeleton))
+        flag = " — extrapolated" if d["extrapolated"] else ""
+        return q, (f"knowledge-base posture{flag} ({len(d['angles_deg'])} predicted angles matched "
+                   f"to within {worst:.1f} deg)"), dict(d["comfort"].get("verdicts", {}))
 
     def kb_markdown(self, stature_m: float, mass_kg: float, sex: str) -> str:
         """The knowledge base's prediction for this body: angles ± sd, extrapolation warning."""
