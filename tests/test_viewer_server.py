@@ -1,6 +1,7 @@
 """Viewer, server side (no browser): results reading, scene graph, lifecycle, sessions."""
 from __future__ import annotations
 
+import json
 import socket
 import time
 from pathlib import Path
@@ -454,3 +455,20 @@ def test_batch_folder_picker_switches_trials(app_factory, tmp_path: Path) -> Non
         assert s.manikin.skeleton.subject.stature_m == pytest.approx(1.62)
     finally:
         s.close()
+
+
+def test_gap_tab_shows_the_trials_diagnosis_when_there_is_one(trial_dir: Path) -> None:
+    from viewer.panels import gap_markdown
+    from viewer.results import read_trial
+
+    trial = read_trial(trial_dir)
+    assert "posture gap kinematics" in gap_markdown(trial)  # no diagnosis yet: how to get one
+    (trial_dir / "gap").mkdir(exist_ok=True)
+    (trial_dir / "gap" / "diagnosis.json").write_text(json.dumps({
+        "domain": "kinematics",
+        "verdict": {"effect": "joint_centre", "closure": 0.41, "identifiable": True, "next_measurement": None},
+        "where": [{"marker": "RKNE", "segment": "thigh_r", "share": 0.31}, {"marker": "LASI", "share": 0.12}]}))
+    text = gap_markdown(read_trial(trial_dir))
+    assert "**joint_centre**" in text and "41%" in text
+    assert "| RKNE | 31 % |" in text and "| LASI | 12 % |" in text
+    (trial_dir / "gap" / "diagnosis.json").unlink()

@@ -7,10 +7,12 @@ nothing of their own.
 """
 from __future__ import annotations
 
+import json
 import math
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -64,14 +66,46 @@ def segment_colours(verdicts: Mapping[str, str]) -> dict[str, tuple[int, int, in
     return {seg: VERDICT_RGB[v] for seg, v in worst.items()}
 
 
+#: where a trial's sim-to-real diagnosis is looked for (``posture gap kinematics ... --report <trial>/gap``)
+GAP_REPORT = Path("gap") / "diagnosis.json"
+
+
+def gap_diagnosis_markdown(diagnosis: Mapping[str, Any], top: int = 6) -> str:
+    """The verdict and the places of a ``posture gap`` diagnosis (its ``--json`` / diagnosis.json)."""
+    v = diagnosis.get("verdict") or {}
+    effect = v.get("effect")
+    closure = v.get("closure")
+    if effect:
+        head = f"**Diagnosis**: the gap is best explained by **{effect}**"
+        head += f" (held-out closure {closure:.0%})." if isinstance(closure, (int, float)) else "."
+    elif v.get("identifiable") is False and v.get("next_measurement"):
+        head = f"**Diagnosis**: not identifiable from this data; measure **{v['next_measurement']}** to separate the candidates."
+    else:
+        head = "**Diagnosis**: no candidate effect beats the refitted model beyond the noise."
+    lines = [head, "", "| where | share of the gap |", "|---|---:|"]
+    for w in (diagnosis.get("where") or [])[:top]:
+        place = w.get("marker") or w.get("segment") or f"{w.get('output', '')} {w.get('band_hz', '')}".strip()
+        lines.append(f"| {place} | {100 * float(w.get('share', 0.0)):.0f} % |")
+    return "\n".join(lines)
+
+
 def gap_markdown(trial: Any, top: int = 8) -> str:
-    """Where the fitted model and the measured markers disagree most (residuals.csv)."""
+    """Where the fitted model and the measured markers disagree most: the trial's gap diagnosis
+    when ``posture gap kinematics --report <trial>/gap`` wrote one, and residuals.csv."""
+    diagnosis = None
+    path = Path(trial.folder) / GAP_REPORT
+    if path.is_file():
+        try:
+            diagnosis = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            diagnosis = None
+    text = gap_diagnosis_markdown(diagnosis) + "\n\n" if diagnosis else ""
     r = trial.residuals
     if r is None:
-        return "residuals.csv is missing: no model-versus-measurement gap to show."
+        return text + "residuals.csv is missing: no model-versus-measurement gap to show."
     cols = [c for c in r.columns if c.endswith("_m") and c not in ("rms_m", "max_m")]
     if not cols:
-        return "residuals.csv has no per-marker columns."
+        return text + "residuals.csv has no per-marker columns."
     med = r[cols].median(skipna=True).dropna().sort_values(ascending=False)
     lines = ["**Largest marker residuals** (median over frames, model − measured)", "",
              "| marker | mm |", "|---|---:|"]
@@ -79,9 +113,10 @@ def gap_markdown(trial: Any, top: int = 8) -> str:
     if "rms_m" in r:
         lines.append(f"\nTrial r.m.s. {1e3 * float(r['rms_m'].median()):.1f} mm (median over frames). "
                      "On the body, a line joins each measured marker to the model's: green under 2 cm, "
-                     "orange to 4 cm, red beyond (OpenSim's acceptance). For where and why model and "
-                     "measurement differ, run 'posture gap kinematics'.")
-    return "\n".join(lines)
+                     "orange to 4 cm, red beyond (OpenSim's acceptance)."
+                     + ("" if diagnosis else " For where and why model and measurement differ, run "
+                        f"'posture gap kinematics CAPTURE ... --report {Path(trial.folder) / 'gap'}'."))
+    return text + "\n".join(lines)
 
 
 def problems_markdown(lines: list[str]) -> str:
