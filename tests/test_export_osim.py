@@ -10,7 +10,7 @@ from skeletons.build import build_skeleton
 from skeletons.osim import osim_coordinates, to_osim
 from skeletons.types import Subject
 
-osim = pytest.importorskip("opensim")
+
 
 
 def _posed(skeleton, seed=0):
@@ -25,6 +25,7 @@ def _posed(skeleton, seed=0):
 
 @pytest.mark.parametrize("sex,stature,mass", [("male", 1.80, 80.0), ("female", 1.58, 52.0)])
 def test_opensim_places_markers_like_pinocchio(tmp_path, sex, stature, mass):
+    osim = pytest.importorskip("opensim")
     sk = build_skeleton(Subject(stature, mass, sex))
     path = tmp_path / "model.osim"
     path.write_text(to_osim(sk))
@@ -69,3 +70,15 @@ def test_export_command_rejects_impossible_body(tmp_path):
     assert r.returncode == 2
     assert "stature_m=175" in r.stderr and "1.75" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_export_urdf_writes_its_meshes_and_loads_in_pinocchio(tmp_path):
+    out = tmp_path / "model.urdf"
+    r = subprocess.run([sys.executable, "-m", "posture", "export", "urdf", "--stature", "1.7", "--mass", "70",
+                        "--sex", "male", "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    meshes = sorted(p.name for p in (tmp_path / "meshes").glob("*.stl"))
+    assert len(meshes) == 16 and "thigh_l.stl" in meshes
+    model, visual = pin.buildModelsFromUrdf(str(out), str(tmp_path), pin.JointModelFreeFlyer())[:3:2]
+    assert model.nq == build_skeleton(Subject(1.7, 70, "male")).model.nq
+    assert len(visual.geometryObjects) == 16

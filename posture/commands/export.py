@@ -37,8 +37,10 @@ def run(args: argparse.Namespace) -> int:
 
         write_text(args.out, to_osim(skeleton))
     elif args.format == "urdf":
-        from skeletons.export import to_urdf
+        from skeletons.export import segment_meshes, to_urdf
 
+        for rel, stl in segment_meshes(skeleton).items():  # the URDF refers to meshes/<segment>.stl
+            write_bytes(args.out.parent / rel, stl)
         write_text(args.out, to_urdf(skeleton))
     else:
         from skeletons.export import to_glb
