@@ -29,7 +29,7 @@ def _opensim_ik(skeleton, capture, workdir: Path) -> dict:
     model_path, trc_path = workdir / "model.osim", workdir / "markers.trc"
     model_path.write_text(to_osim(skeleton))
     labels = [l for l in capture.labels if l in skeleton.marker_frames]
-    write_trc(trc_path, capture.select(labels))
+    write_trc(trc_path, capture.select(labels), opensim_axes=True)  # the .osim stands y up
     model = osim.Model(str(model_path))
     model.initSystem()
     tool = osim.InverseKinematicsTool()

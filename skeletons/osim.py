@@ -1,7 +1,11 @@
 """Export a Skeleton as an OpenSim 4 model (``.osim``): bodies, joints, coordinates, markers.
 
-The model keeps the project's frame (x forward, y left, z up; gravity along -z), so marker
-files written by the project (``posture.capture.write_trc``) fit it without conversion.
+OpenSim's ground is y up (its GUI shows models standing that way): the pelvis joint's parent
+frame on the ground turns the project's frame (x forward, y left, z up) by -90 deg about x, so
+the model stands upright in the GUI, gravity is OpenSim's (0, -9.80665, 0), and marker files
+for it are written with ``posture.capture.write_trc(..., opensim_axes=True)`` (x forward, y up,
+z right). Joint coordinates are unchanged by this: the pelvis coordinates are expressed in that
+parent frame, i.e. in the project's frame.
 
 Mapping
 -------
@@ -27,11 +31,13 @@ import pinocchio as pin
 
 from .skeleton import Skeleton
 
-GRAVITY = (0.0, 0.0, -9.80665)
+GRAVITY = (0.0, -9.80665, 0.0)
+#: orientation (body-fixed x-y-z, rad) of the pelvis joint's frame on the ground: project z up -> OpenSim y up
+GROUND_ORIENTATION = (-np.pi / 2, 0.0, 0.0)
 
 
-def _vec(v) -> str:
-    return " ".join(f"{float(x):.9g}" for x in v)
+def _vec(v, digits: int = 9) -> str:
+    return " ".join(f"{float(x):.{digits}g}" for x in v)
 
 
 def _segment_of_joint(model: pin.Model) -> dict[int, str]:
@@ -76,7 +82,8 @@ def _coordinate(name: str, lo: float, hi: float, default: float, rotational: boo
 
 
 def _custom_joint(name: str, parent_path: str, child: str, offset: np.ndarray, coords: list[str],
-                  rotations: list[tuple[np.ndarray, str | None]], translations: list[tuple[np.ndarray, str | None]]) -> str:
+                  rotations: list[tuple[np.ndarray, str | None]], translations: list[tuple[np.ndarray, str | None]],
+                  orientation=(0.0, 0.0, 0.0)) -> str:
     axes = "".join(_transform_axis(f"rotation{i + 1}", a, c) for i, (a, c) in enumerate(rotations))
     axes += "".join(_transform_axis(f"translation{i + 1}", a, c) for i, (a, c) in enumerate(translations))
     return (
@@ -86,7 +93,7 @@ def _custom_joint(name: str, parent_path: str, child: str, offset: np.ndarray, c
         f"<coordinates>{''.join(coords)}</coordinates>"
         "<frames>"
         f'<PhysicalOffsetFrame name="{name}_parent"><socket_parent>{parent_path}</socket_parent>'
-        f"<translation>{_vec(offset)}</translation><orientation>0 0 0</orientation></PhysicalOffsetFrame>"
+        f"<translation>{_vec(offset)}</translation><orientation>{_vec(orientation, 17)}</orientation></PhysicalOffsetFrame>"
         f'<PhysicalOffsetFrame name="{name}_child"><socket_parent>/bodyset/{child}</socket_parent>'
         "<translation>0 0 0</translation><orientation>0 0 0</orientation></PhysicalOffsetFrame>"
         "</frames>"
@@ -117,7 +124,7 @@ def to_osim(skeleton: Skeleton) -> str:
     joints = [_custom_joint(
         "pelvis", "/ground", segment_of[1], np.zeros(3), pelvis_coords,
         [(e[2], "pelvis_rz"), (e[1], "pelvis_ry"), (e[0], "pelvis_rx")],
-        [(e[0], "pelvis_tx"), (e[1], "pelvis_ty"), (e[2], "pelvis_tz")],
+        [(e[0], "pelvis_tx"), (e[1], "pelvis_ty"), (e[2], "pelvis_tz")], orientation=GROUND_ORIENTATION,
     )]
 
     # joint groups: a chain of revolutes ending at the joint that carries a segment

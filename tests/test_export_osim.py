@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from posture.capture import OPENSIM_AXES
 from skeletons.build import build_skeleton
 from skeletons.osim import osim_coordinates, to_osim
 from skeletons.types import Subject
@@ -47,7 +48,7 @@ def test_opensim_places_markers_like_pinocchio(tmp_path, sex, stature, mass):
     for i in range(markers.getSize()):
         m = markers.get(i)
         loc = m.getLocationInGround(state)
-        ours = data.oMf[sk.marker_frames[m.getName()]].translation
+        ours = OPENSIM_AXES.T @ data.oMf[sk.marker_frames[m.getName()]].translation  # OpenSim ground is y up
         worst = max(worst, float(np.linalg.norm(np.array([loc.get(0), loc.get(1), loc.get(2)]) - ours)))
     assert worst < 1e-9
     # total mass and joint ranges carried over
