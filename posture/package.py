@@ -176,9 +176,10 @@ def load_package(path: str | os.PathLike) -> Package:
     path = Path(path)
     if not path.is_file():
         raise PackageError(f"{path}: package file not found. Use data/packages/sedan.json or suv.json, or check the path.")
-    text = path.read_text(encoding="utf-8")
+    text = path.read_text(encoding="utf-8", errors="replace")
+    kind = "YAML" if path.suffix.lower() in (".yaml", ".yml") else "JSON"
     try:
-        if path.suffix.lower() in (".yaml", ".yml"):
+        if kind == "YAML":
             import yaml  # only YAML files need it
 
             d = yaml.safe_load(text)
@@ -187,7 +188,8 @@ def load_package(path: str | os.PathLike) -> Package:
     except ImportError:
         raise PackageError(f"{path}: reading YAML needs PyYAML (pip install pyyaml), or write the package as JSON.") from None
     except Exception as exc:  # json.JSONDecodeError, yaml.YAMLError
-        raise PackageError(f"{path}: not valid {path.suffix.lstrip('.').upper()} ({exc}). Fix the syntax.") from None
+        raise PackageError(f"{path}: not a valid {kind} vehicle package ({exc}). Fix the syntax, or start from "
+                           "data/packages/sedan.json.") from None
     return package_from_dict(d, where=path.name, source=path)
 
 

@@ -54,7 +54,7 @@ def test_bad_package_names_file_key_and_fix(tmp_path, edit, match):
 def test_unparsable_and_missing_file(tmp_path):
     f = tmp_path / "broken.json"
     f.write_text("{seat: ")
-    with pytest.raises(PackageError, match="broken.json: not valid JSON"):
+    with pytest.raises(PackageError, match="broken.json: not a valid JSON vehicle package"):
         load_package(f)
     with pytest.raises(PackageError, match="nope.json: package file not found"):
         load_package(tmp_path / "nope.json")
