@@ -66,7 +66,8 @@ class BuildReport:
         out = [f"{self.out}: {len(self.added)} trial(s) added, {len(self.duplicates)} already stored, "
                f"{len(self.skipped)} skipped; {self.n_trials} trials of {self.n_subjects} subjects, "
                f"{self.n_models} quantities modelled."]
-        out += [f"  skipped {p}: {why}" for p, why in self.skipped]
+        # a reason from read_trial already starts with the folder
+        out += [f"  skipped {why}" if why.startswith(str(p)) else f"  skipped {p}: {why}" for p, why in self.skipped]
         return out
 
 
@@ -226,8 +227,12 @@ def fit_models(con: sqlite3.Connection) -> int:
     return len(choices)
 
 
-def build(results: Iterable[str | Path], out: str | Path) -> BuildReport:
+def build(results: Iterable[str | Path], out: str | Path, *, task: str | None = None) -> BuildReport:
     """Add the trials under ``results`` to the knowledge base ``out`` (created if absent) and refit.
+
+    ``task``: only trials whose summary.json ``task`` contains this text (case-insensitive), so
+    one knowledge base holds one task (driving in a package, not sit-to-stand next to it); the
+    others are reported as skipped.
 
     Raises
     ------
@@ -250,6 +255,11 @@ def build(results: Iterable[str | Path], out: str | Path) -> BuildReport:
                     rec = read_trial(folder)
                 except KnowledgeBaseError as exc:
                     report.skipped.append((folder, str(exc)))
+                    continue
+                trial_task = str(rec.summary.get("task") or "")
+                if task is not None and task.lower() not in trial_task.lower():
+                    report.skipped.append((folder, f"task {trial_task or 'not recorded'!r} is not {task!r} "
+                                                   "(--task); give the manifest a task column"))
                     continue
                 (report.added if insert_trial(con, rec) else report.duplicates).append(folder)
             report.n_models = fit_models(con)

@@ -15,6 +15,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p = sub.add_parser("build", help="add per-trial results folders to a knowledge base (created if absent)")
     p.add_argument("results", type=Path, nargs="+", help="results folders (searched for trial folders)")
     p.add_argument("--out", type=Path, required=True, help="knowledge-base file, e.g. kb.sqlite")
+    p.add_argument("--task", default=None,
+                   help="only trials whose task contains this text (e.g. 'driving'); postures of different "
+                        "tasks are not interpolated together")
     p = sub.add_parser("query", help="predicted posture, torques, comfort and vibration for one body")
     p.add_argument("--kb", type=Path, required=True, help="knowledge-base file")
     p.add_argument("--stature", type=float, required=True, help="stature in m, e.g. 1.62")
@@ -70,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     import kb
 
     if args.kb_command == "build":
-        report = kb.build(args.results, args.out)
+        report = kb.build(args.results, args.out, task=args.task)
         print("\n".join(report.lines()))
         return 0
     base = kb.open(args.kb)

@@ -33,6 +33,9 @@ __all__ = ["REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "SUMMARY_COLUMNS", "BatchErro
 
 REQUIRED_COLUMNS = ("capture", "subject", "stature_m", "mass_kg", "sex")
 OPTIONAL_COLUMNS = ("static", "grf")
+#: optional text columns: ``task`` says what the subject did (``driving (sedan)``, ``sit-to-stand``),
+#: so a knowledge base can be built from one task (``posture kb build --task``)
+TEXT_COLUMNS = ("task",)
 SUMMARY_COLUMNS = ("trial", "subject", "capture", "status", "error", "runtime_s",
                    "frames", "seated_frames", "marker_rms_m", "folder")
 #: summary.json keys copied into batch_summary.csv when the trial function returns them
@@ -57,6 +60,7 @@ class Trial:
     grf: Path | None = None
     problem: str | None = None
     subject_name: str = field(default="")
+    task: str = ""
 
 
 def _cell(value: Any) -> str:
@@ -100,7 +104,7 @@ def read_manifest(path: str | Path) -> list[Trial]:
     missing = [c for c in REQUIRED_COLUMNS if c not in table.columns]
     if missing:
         raise BatchError(f"{path}: missing column(s) {', '.join(missing)}; found {', '.join(table.columns)}. "
-                         f"A manifest needs {', '.join(REQUIRED_COLUMNS)} (optional: {', '.join(OPTIONAL_COLUMNS)}).")
+                         f"A manifest needs {', '.join(REQUIRED_COLUMNS)} (optional: {', '.join(OPTIONAL_COLUMNS + TEXT_COLUMNS)}).")
     if table.empty:
         raise BatchError(f"{path}: the manifest has no trials. Add one row per capture file.")
     base = path.resolve().parent  # absolute: workers on other machines or folders see the same paths
@@ -128,7 +132,8 @@ def _trial_of_row(base: Path, manifest: Path, i: int, row: Mapping[str, Any]) ->
         except PostureError as exc:
             problem = f"{where}: {exc}"
     return Trial(name=Path(capture_text).stem or f"row{i + 2}", row=i + 2, capture=capture, subject=subject,
-                 static=extra["static"], grf=extra["grf"], problem=problem, subject_name=subject_name)
+                 static=extra["static"], grf=extra["grf"], problem=problem, subject_name=subject_name,
+                 task=_cell(row.get("task")))
 
 
 def _number(text: Any, column: str, where: str) -> float:
@@ -172,6 +177,7 @@ def fingerprint(trial: Trial, options: Mapping[str, Any]) -> dict[str, Any]:
         "static_sha256": file_sha256(trial.static),
         "grf_sha256": file_sha256(trial.grf),
         "subject": None if s is None else [s.name, s.stature_m, s.mass_kg, s.sex, s.population],
+        "task": trial.task,
         "options": {k: options[k] for k in sorted(options)},
     }
 

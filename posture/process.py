@@ -141,7 +141,7 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
                   grf: str | os.PathLike | None = None, out_dir: str | os.PathLike,
                   cutoff_hz: float | None = DEFAULT_CUTOFF_HZ, wheel: bool = False,
                   comfort_source: str = "consensus",
-                  subjects_dir: str | os.PathLike | None = None) -> dict[str, Any]:
+                  subjects_dir: str | os.PathLike | None = None, task: str | None = None) -> dict[str, Any]:
     """Process one capture and write its results folder.
 
     Parameters
@@ -154,6 +154,7 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
     cutoff_hz : low-pass cut-off of the joint coordinates before inverse dynamics.
     wheel : the hands hold a steering wheel (bilateral hand contacts).
     comfort_source : comfort ranges (``posture.comfort.load_ranges``).
+    task : what the subject did (``driving (sedan)``, ``sit-to-stand``), recorded in summary.json.
     subjects_dir : where a subject's personalisation from ``static`` is kept and reused by the
         subject's other trials (``posture.scale.personalise_cached``); the trial folder always
         gets its own ``personalisation.json``.
@@ -238,6 +239,7 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
         "static": None if static is None else {"file": str(static.resolve()), "sha256": file_sha256(static),
                                                "personalisation": personalisation},
         "grf": None if grf is None else {"file": str(grf.resolve()), "sha256": file_sha256(grf)},
+        "task": task or None,
         "frames": motion.n_frames,
         "seated_frames": int(seated.sum()),
         "marker_rms_m": rms,
@@ -268,5 +270,5 @@ SUBJECTS_FOLDER = "subjects"
 
 def process_manifest_trial(trial, trial_dir: str | os.PathLike, **options: Any) -> Mapping[str, Any]:
     """The batch runner's default trial function: one manifest row through :func:`process_trial`."""
-    options = {"subjects_dir": Path(trial_dir).parent / SUBJECTS_FOLDER, **options}
+    options = {"subjects_dir": Path(trial_dir).parent / SUBJECTS_FOLDER, "task": trial.task or None, **options}
     return process_trial(trial.capture, trial.subject, static=trial.static, grf=trial.grf, out_dir=trial_dir, **options)

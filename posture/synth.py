@@ -49,7 +49,7 @@ from .predict import Prediction, predict_posture
 from .types import Capture, Motion
 
 __all__ = ["cohort_subjects", "driving_motion", "markers_of_motion", "synth_trial", "synth_cohort",
-           "NOISE_SD_M", "STA_GAIN_M_PER_RAD", "OCCLUDED", "MANIFEST_COLUMNS"]
+           "NOISE_SD_M", "STA_GAIN_M_PER_RAD", "OCCLUDED", "MANIFEST_COLUMNS", "driving_task"]
 
 #: measurement noise per coordinate, m (a good optical system: about 1 mm)
 NOISE_SD_M = 0.001
@@ -60,7 +60,7 @@ STA_GAIN_M_PER_RAD = {"thigh": 0.06, "shank": 0.04, "upper_arm": 0.04, "forearm"
 #: markers the seat back and cushion hide, and the fraction of the time each is hidden
 OCCLUDED = {"LPSI": 0.7, "RPSI": 0.7, "SACR": 0.8, "T10": 0.5, "T8": 0.5, "RBAK": 0.4}
 #: manifest.csv columns (``posture.batch`` reads them)
-MANIFEST_COLUMNS = ("capture", "subject", "stature_m", "mass_kg", "sex", "static")
+MANIFEST_COLUMNS = ("capture", "subject", "stature_m", "mass_kg", "sex", "static", "task")
 #: half-width of the stature band used to pick a mass at a given stature, m
 _STATURE_BAND_M = 0.010
 
@@ -234,6 +234,11 @@ def _write_capture(path: Path, labels: tuple[str, ...], pos: np.ndarray, rate_hz
     return path
 
 
+def driving_task(package: Package) -> str:
+    """The manifest's task of a synthetic trial: ``driving (<package name>)``."""
+    return f"driving ({package.name})"
+
+
 def synth_trial(subject: Subject, package: Package, out_dir: str | Path, *, seed: int = 0,
                 duration_s: float = 10.0, rate_hz: float = 60.0) -> dict:
     """Write one subject's synthetic driving trial and its ground truth into ``out_dir``.
@@ -268,7 +273,8 @@ def synth_trial(subject: Subject, package: Package, out_dir: str | Path, *, seed
     })
     rel = out_dir.name
     return {"capture": f"{rel}/{trial_c3d.name}", "subject": name, "stature_m": subject.stature_m,
-            "mass_kg": subject.mass_kg, "sex": subject.sex, "static": f"{rel}/{static.name}"}
+            "mass_kg": subject.mass_kg, "sex": subject.sex, "static": f"{rel}/{static.name}",
+            "task": driving_task(package)}
 
 
 def synth_cohort(n: int, package: Package, out_dir: str | Path, *, seed: int = 0, duration_s: float = 10.0,
@@ -286,7 +292,8 @@ def synth_cohort(n: int, package: Package, out_dir: str | Path, *, seed: int = 0
         folder = out_dir / p.name
         if (folder / f"{p.name}_effects.json").is_file() and (folder / f"{p.name}.c3d").is_file():
             rows.append({"capture": f"{p.name}/{p.name}.c3d", "subject": p.name, "stature_m": p.stature_m,
-                         "mass_kg": p.mass_kg, "sex": p.sex, "static": f"{p.name}/{p.name}_static.trc"})
+                         "mass_kg": p.mass_kg, "sex": p.sex, "static": f"{p.name}/{p.name}_static.trc",
+                         "task": driving_task(package)})
         else:
             rows.append(synth_trial(subject, package, folder, seed=seed * 1000 + k, duration_s=duration_s,
                                     rate_hz=rate_hz))

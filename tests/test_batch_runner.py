@@ -197,3 +197,12 @@ def test_pool_workers_use_one_blas_thread_each(tmp_path):
         run_batch(trials, tmp_path / "out", blas_threads_trial, workers=2, progress=False)
     for t in trials:
         assert json.loads((tmp_path / "out" / t.name / "summary.json").read_text())["blas_threads"] == 1
+
+
+def test_manifest_task_column_reaches_the_trial(tmp_path):
+    manifest = make_manifest(tmp_path, n_good=2, bad=False)
+    table = pd.read_csv(manifest)
+    table["task"] = ["driving (sedan)", ""]
+    table.to_csv(manifest, index=False)
+    trials = read_manifest(manifest)
+    assert [t.task for t in trials] == ["driving (sedan)", ""]

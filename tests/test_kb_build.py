@@ -136,6 +136,23 @@ def test_a_trial_without_seated_frames_is_left_out(tmp_path):
     assert len(kb.open(tmp_path / "kb.sqlite").subjects) == 7
 
 
+def test_build_keeps_one_task(tmp_path):
+    bodies = cohort_bodies(8, seed=11)
+    write_cohort(tmp_path / "res", bodies, trials=1)
+    t = {k: float(v) for k, v in truth(1.7, 70.0, "male").items()}
+    sts = write_trial(tmp_path / "res" / "sts", "riser", "male", 1.7, 70.0, t)
+    summaries = sorted((tmp_path / "res").rglob("summary.json"))
+    for path in summaries:  # the cohort drives; one subject stood up from a chair
+        d = json.loads(path.read_text())
+        d["task"] = "sit-to-stand" if path.parent == sts else "driving (sedan)"
+        path.write_text(json.dumps(d))
+    report = kb.build([tmp_path / "res"], tmp_path / "kb.sqlite", task="Driving")
+    assert len(report.added) == 8
+    why = dict((p.name, w) for p, w in report.skipped)["sts"]
+    assert "'sit-to-stand' is not 'Driving'" in why
+    assert "riser" not in set(kb.open(tmp_path / "kb.sqlite").subjects["name"])
+
+
 def test_a_build_killed_half_way_leaves_the_old_database_answering(tmp_path):
     small = cohort_bodies(8, seed=8)
     write_cohort(tmp_path / "old", small, trials=1)

@@ -43,7 +43,7 @@ def slice_with_grf(folder, start: int, stop: int):
 def processed(tmp_path_factory):
     folder = tmp_path_factory.mktemp("trial")
     trc, grf = slice_with_grf(folder, 0, 150)
-    summary = process_trial(trc, SUBJECT, grf=grf, out_dir=folder / "out")
+    summary = process_trial(trc, SUBJECT, grf=grf, out_dir=folder / "out", task="sit-to-stand")
     return trc, folder / "out", summary
 
 
@@ -54,6 +54,12 @@ def test_every_result_file_is_written_and_summary_last(processed):
     assert sorted(p.name for p in out.iterdir()) == sorted(names)
     last = max(out.iterdir(), key=lambda p: p.stat().st_mtime_ns)
     assert last.name == "summary.json"
+
+
+def test_the_task_is_kept_in_the_summary(processed):
+    _, out, summary = processed
+    assert summary["task"] == "sit-to-stand"
+    assert json.loads((out / "summary.json").read_text())["task"] == "sit-to-stand"
 
 
 def test_tables_have_the_contract_columns(processed):
