@@ -17,7 +17,8 @@ Mapping
   axes in the same order (OpenSim applies them body-fixed, as Pinocchio's series of revolutes
   does); unused rotation slots get a constant-zero function about an orthogonal axis;
 - coordinate names are the Pinocchio joint names (``hip_l_flexion``), ranges the model's limits;
-- each marker frame -> a ``Marker`` on its segment at the same location.
+- each marker frame -> a ``Marker`` on its segment at the same location;
+- each body gets a display ellipsoid of its segment's length and mass (density 1050 kg/m^3).
 
 The writer needs no OpenSim installation; the benchmarks load the file with the ``opensim``
 package and run its InverseKinematicsTool on it.
@@ -102,11 +103,35 @@ def _custom_joint(name: str, parent_path: str, child: str, offset: np.ndarray, c
     )
 
 
-def _body(name: str, inertia: pin.Inertia) -> str:
+#: body density for the display ellipsoids, kg/m^3
+DISPLAY_DENSITY = 1050.0
+
+
+def _display(name: str, inertia: pin.Inertia, length_m: float) -> str:
+    """An ellipsoid of the segment's length and mass, centred on the segment, for the GUI."""
+    axis = int(np.argmax(np.abs(inertia.lever)))
+    direction = np.sign(inertia.lever[axis]) or 1.0
+    half = 0.5 * length_m
+    radius = float(np.sqrt(3 * inertia.mass / (4 * np.pi * DISPLAY_DENSITY * half)))
+    radii = np.full(3, radius)
+    radii[axis] = half
+    centre = np.zeros(3)
+    centre[axis] = direction * half
+    return (
+        f'<components><PhysicalOffsetFrame name="{name}_display"><socket_parent>..</socket_parent>'
+        f"<translation>{_vec(centre)}</translation><orientation>0 0 0</orientation>"
+        f'<attached_geometry><Ellipsoid name="{name}_shape"><socket_frame>..</socket_frame>'
+        "<appearance><color>0.75 0.72 0.68</color></appearance>"
+        f"<radii>{_vec(radii)}</radii></Ellipsoid></attached_geometry></PhysicalOffsetFrame></components>"
+    )
+
+
+def _body(name: str, inertia: pin.Inertia, length_m: float) -> str:
     I = inertia.inertia
     return (
         f'<Body name="{name}"><mass>{inertia.mass:.9g}</mass><mass_center>{_vec(inertia.lever)}</mass_center>'
-        f"<inertia>{_vec([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}</inertia></Body>"
+        f"<inertia>{_vec([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}</inertia>"
+        f"{_display(name, inertia, length_m)}</Body>"
     )
 
 
@@ -115,7 +140,8 @@ def to_osim(skeleton: Skeleton) -> str:
     model = skeleton.model
     segment_of = _segment_of_joint(model)
     lower, upper, q0 = model.lowerPositionLimit, model.upperPositionLimit, skeleton.neutral
-    bodies = [_body(seg, model.inertias[jid]) for jid, seg in sorted(segment_of.items())]
+    lengths = skeleton.segments["length_m"]  # already personalised (scaled) lengths
+    bodies = [_body(seg, model.inertias[jid], float(lengths[seg])) for jid, seg in sorted(segment_of.items())]
 
     # the pelvis: free flyer -> 3 rotations + 3 translations from ground
     e = np.eye(3)

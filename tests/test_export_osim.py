@@ -51,6 +51,9 @@ def test_opensim_places_markers_like_pinocchio(tmp_path, sex, stature, mass):
         ours = OPENSIM_AXES.T @ data.oMf[sk.marker_frames[m.getName()]].translation  # OpenSim ground is y up
         worst = max(worst, float(np.linalg.norm(np.array([loc.get(0), loc.get(1), loc.get(2)]) - ours)))
     assert worst < 1e-9
+    # every body has its display ellipsoid for the GUI
+    shapes = [c for c in model.getComponentsList() if c.getConcreteClassName() == "Ellipsoid"]
+    assert len(shapes) == 16
     # total mass and joint ranges carried over
     assert model.getTotalMass(state) == pytest.approx(mass, rel=1e-6)
     knee = coords.get("knee_l_flexion")
