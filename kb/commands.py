@@ -9,6 +9,8 @@ import pandas as pd
 
 from posture.atomic import json_safe
 
+from .query import sd_name
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="kb_command", metavar="ACTION", required=True)
@@ -51,10 +53,12 @@ def _print_query(d: dict) -> None:
     verdicts = d["comfort"]["verdicts"]
     for a, v in d["angles_deg"].items():
         print(f"  {a:22s} {v:7.1f} +- {d['angles_sd_deg'][a]:4.1f} deg  {verdicts.get(a, '')}")
+    sds = {**d.get("torques_sd_nm", {}), **d.get("contacts_sd_n", {})}
     for group in ("torques_nm", "contacts_n", "comfort", "vibration"):
         for q, v in d[group].items():
             if isinstance(v, float) and "_sd" not in q:
-                print(f"  {q:30s} {v:10.3f}")
+                sd = sds.get(q, d[group].get(sd_name(q)))
+                print(f"  {q:32s} {v:9.2f}" + (f" +- {sd:6.2f}" if isinstance(sd, float) else ""))
     print("nearest measured subjects: " + "; ".join(
         f"{s['name']} ({s['sex']}, {s['stature_m']:.2f} m, {s['mass_kg']:.0f} kg)" for s in d["nearest_subjects"]))
 

@@ -156,7 +156,7 @@ class Prediction:
                             "extrapolated": self.extrapolated, "hull_distance": self.hull_distance})
         cols = {}
         for j, q in enumerate(self.quantities):
-            cols[q], cols[_sd_name(q)] = self.mean[:, j], self.sd[:, j]
+            cols[q], cols[sd_name(q)] = self.mean[:, j], self.sd[:, j]
         return pd.concat([out, pd.DataFrame(cols)], axis=1)
 
     def to_dict(self, i: int = 0) -> dict[str, Any]:
@@ -179,9 +179,9 @@ class Prediction:
             "contacts_n": {q: m for q, (m, _) in contacts.items()},
             "contacts_sd_n": {q: s for q, (_, s) in contacts.items()},
             "comfort": {**{q: m for q, (m, _) in comfort.items()},
-                        **{_sd_name(q): s for q, (_, s) in comfort.items()},
+                        **{sd_name(q): s for q, (_, s) in comfort.items()},
                         "verdicts": dict(zip(verdicts["angle"], verdicts["verdict"]))},
-            "vibration": {**{q: m for q, (m, _) in vib.items()}, **{_sd_name(q): s for q, (_, s) in vib.items()}},
+            "vibration": {**{q: m for q, (m, _) in vib.items()}, **{sd_name(q): s for q, (_, s) in vib.items()}},
             "extrapolated": bool(self.extrapolated[i]),
             "hull_distance": float(self.hull_distance[i]),
             "nearest_subjects": [
@@ -191,7 +191,7 @@ class Prediction:
         }
 
 
-def _sd_name(quantity: str) -> str:
+def sd_name(quantity: str) -> str:
     """``knee_l_deg`` -> ``knee_l_sd_deg``; ``discomfort_index`` -> ``discomfort_index_sd``."""
     for unit in ("_deg", "_nm", "_n", "_hz", "_ms2"):
         if quantity.endswith(unit):
