@@ -141,7 +141,8 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
                   grf: str | os.PathLike | None = None, out_dir: str | os.PathLike,
                   cutoff_hz: float | None = DEFAULT_CUTOFF_HZ, wheel: bool = False,
                   comfort_source: str = "consensus",
-                  subjects_dir: str | os.PathLike | None = None, task: str | None = None) -> dict[str, Any]:
+                  subjects_dir: str | os.PathLike | None = None, task: str | None = None,
+                  reference_seat: str | os.PathLike | None = None) -> dict[str, Any]:
     """Process one capture and write its results folder.
 
     Parameters
@@ -154,6 +155,8 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
     cutoff_hz : low-pass cut-off of the joint coordinates before inverse dynamics.
     wheel : the hands hold a steering wheel (bilateral hand contacts).
     comfort_source : comfort ranges (``posture.comfort.load_ranges``).
+    reference_seat : CSV (``time_s``, ``z_ms2``) of the seat acceleration the trial's vibration
+        indices are computed for; the bundled synthetic road signal when omitted.
     task : what the subject did (``driving (sedan)``, ``sit-to-stand``), recorded in summary.json.
     subjects_dir : where a subject's personalisation from ``static`` is kept and reused by the
         subject's other trials (``posture.scale.personalise_cached``); the trial folder always
@@ -253,7 +256,7 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
         "contacts_source": "measured feet (GRF) + estimated seat" if grf else "estimated (contact QP)",
         "cutoff_hz": cutoff_hz,
         "comfort": comfort_block,
-        "vibration": trial_indices(subject),
+        "vibration": trial_indices(subject, reference_signal=None if reference_seat is None else Path(reference_seat)),
         "held_joints": list(motion.held_joints),
         "warnings": _warnings(capture, motion, contacts, seated, rms, peak, subject.mass_kg),
         "files": ["angles.csv", "torques.csv", "contacts.csv", "residuals.csv", "coordinates.mot", "q.npy",

@@ -134,3 +134,19 @@ def test_cli_process_prints_a_summary_and_bad_input_is_one_line(tmp_path):
     bad = run(str(trc), "--stature", "180", "--mass", "62.6", "--sex", "male", "--out", str(tmp_path / "p"))
     assert bad.returncode == 2
     assert bad.stderr.strip().count("\n") == 0 and "stature_m=180.0 is outside" in bad.stderr
+
+
+def test_the_reference_seat_signal_can_be_set(tmp_path):
+    from posture.vibration import iso2631
+
+    trc, _ = slice_with_grf(tmp_path, 0, 60)
+    t = np.arange(0, 20.0, 1 / 200.0)
+    z = 1.5 * np.sin(2 * np.pi * 4.0 * t)
+    seat = tmp_path / "seat.csv"
+    pd.DataFrame({"time_s": t, "z_ms2": z}).to_csv(seat, index=False)
+    s = process_trial(trc, SUBJECT, out_dir=tmp_path / "out", reference_seat=seat)
+    vib = s["vibration"]
+    assert vib["reference_signal"] == str(seat)
+    assert vib["reference_aw_ms2"] == pytest.approx(iso2631.evaluate(z, 200.0, "Wk").aw_ms2, rel=1e-9)
+    assert vib["reference_aw_ms2"] == pytest.approx(1.5 / np.sqrt(2) * abs(iso2631.weighting_response("Wk", [4.0])[0]),
+                                                    rel=0.01)

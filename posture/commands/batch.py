@@ -17,6 +17,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="skip trials already finished with the same inputs (summary.json present, hashes match)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on a Dask distributed cluster, e.g. tcp://host:8786 (instead of --workers)")
+    parser.add_argument("--reference-seat", type=Path, metavar="CSV",
+                        help="seat acceleration (time_s, z_ms2) for the vibration indices; default: the bundled road signal")
     parser.add_argument("--cutoff-hz", type=float, default=6.0,
                         help="low-pass cut-off of the joint coordinates before inverse dynamics (default 6 Hz)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -27,7 +29,9 @@ def run(args: argparse.Namespace) -> int:
 
     trials = read_manifest(args.manifest)
     table = run_batch(trials, args.out, workers=args.workers, resume=args.resume, scheduler=args.scheduler,
-                      options={"cutoff_hz": args.cutoff_hz}, progress=not args.no_progress)
+                      options={"cutoff_hz": args.cutoff_hz,
+                               **({"reference_seat": str(args.reference_seat)} if args.reference_seat else {})},
+                      progress=not args.no_progress)
     counts = table["status"].value_counts()
     print(f"{len(table)} trials: {counts.get('ok', 0)} processed, {counts.get('skipped', 0)} already done, "
           f"{counts.get('failed', 0)} failed. Summary: {Path(args.out) / 'batch_summary.csv'}")

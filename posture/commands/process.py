@@ -13,6 +13,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--name", default=None, help="subject name (default: the capture's stem)")
     parser.add_argument("--static", type=Path, help="static trial of the subject, to personalise the skeleton")
     parser.add_argument("--grf", type=Path, help="measured ground reaction forces (OpenSim GRF .mot)")
+    parser.add_argument("--reference-seat", type=Path, metavar="CSV",
+                        help="seat acceleration (time_s, z_ms2) for the vibration indices; default: the bundled road signal")
     parser.add_argument("--cutoff-hz", type=float, default=6.0,
                         help="low-pass cut-off of the joint coordinates before inverse dynamics (default 6 Hz)")
     parser.add_argument("--wheel", action="store_true", help="the hands hold a steering wheel")
@@ -27,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
     from posture.process import process_trial
 
     s = process_trial(args.capture, subject, static=args.static, grf=args.grf, out_dir=args.out,
-                      cutoff_hz=args.cutoff_hz, wheel=args.wheel, task=args.task)
+                      cutoff_hz=args.cutoff_hz, wheel=args.wheel, task=args.task, reference_seat=args.reference_seat)
     med = s["angles_seated_median_deg"]
     shown = ", ".join(f"{k} {med[k]:.1f}" for k in ("trunk_inclination", "trunk_thigh_l", "knee_l", "knee_r")
                       if med.get(k) is not None)
