@@ -2,9 +2,11 @@
 
 Up: the user's ``up_axis``; else inferred from named markers (head above pelvis, thorax above
 pelvis, head above feet ... the first pair the file has); else the file's own statement
-(C3D ``POINT:Y_SCREEN``, OpenSim TRC convention); else upper-body pairs only (head above thorax
-or forearms: wrong for a flexed trunk, e.g. wheelchair racing, so it is flagged as a guess);
-else the axis of largest per-frame marker spread (a guess too).
+(C3D ``POINT:Y_SCREEN``, OpenSim TRC convention); else the floor: the one axis on which every
+sample lies above the lab origin while another axis crosses it (labs put the origin on the
+floor; flagged as a guess); else upper-body pairs only (head above thorax or forearms: wrong
+for a flexed trunk, e.g. wheelchair racing, so it is flagged as a guess too); else the axis of
+largest per-frame marker spread (a guess too).
 Forward: the pelvis's ASIS-PSIS direction; else the walking direction; else kept (+x of the
 file, or +y when x is up). The rotation is a signed axis permutation, so it is exact.
 """
@@ -27,6 +29,7 @@ MIN_VERTICAL_M = 0.1      # the pair must be at least this far apart ...
 MIN_VERTICAL_SHARE = 0.6  # ... and mostly along one axis
 MIN_WALK_M = 1.0          # horizontal travel of the markers' centroid that counts as walking
 MIN_PELVIS_DEPTH_M = 0.05  # ASIS-PSIS distance that gives a usable forward direction
+MIN_FLOOR_CLEARANCE_M = 0.05  # the floor rule needs every sample at least this far above the origin
 
 
 def parse_axis(text: str, where: str) -> np.ndarray:
@@ -76,6 +79,21 @@ def _up_from_names(positions: np.ndarray, segments: Sequence[str | None],
         k = int(np.argmax(np.abs(d)))
         if abs(d[k]) >= MIN_VERTICAL_M and abs(d[k]) >= MIN_VERTICAL_SHARE * np.linalg.norm(d):
             return _snap(d), f"{upper} markers above {lower} markers"
+    return None
+
+
+def _up_from_floor(positions: np.ndarray) -> np.ndarray | None:
+    """+axis when that axis alone has every sample above the origin and another axis crosses it."""
+    finite = positions[np.isfinite(positions).all(axis=-1)]
+    if len(finite) < 3:
+        return None
+    lo, hi = finite.min(axis=0), finite.max(axis=0)
+    above = lo > MIN_FLOOR_CLEARANCE_M
+    crossing = (lo < 0) & (hi > 0)
+    if above.sum() == 1 and crossing.sum() >= 1:
+        v = np.zeros(3)
+        v[int(np.argmax(above))] = 1.0
+        return v
     return None
 
 
@@ -155,15 +173,19 @@ def file_to_project(positions_m: np.ndarray, names: Sequence[str | None], segmen
         elif hint is not None:
             up = hint
             notes.append(f"up axis {axis_name(up)} from {hint_source}")
+        elif (floor := _up_from_floor(positions_m)) is not None:
+            up, guessed = floor, True
+            notes.append(f"up axis {axis_name(up)} guessed from the floor (every marker above the lab origin "
+                         "on this axis only); pass up_axis= (--up-axis) to be sure")
         elif (upper := _up_from_names(positions_m, segments, UPPER_BODY_PAIRS)) is not None:
             up, guessed = upper[0], True
             notes.append(f"up axis {axis_name(up)} guessed from the upper body only ({upper[1]}); "
-                         "pass up_axis= to be sure")
+                         "pass up_axis= (--up-axis) to be sure")
         else:
             spread = _up_from_spread(positions_m)
             up = spread if spread is not None else np.array([0.0, 0.0, 1.0])
             guessed = spread is not None
-            notes.append(f"up axis {axis_name(up)} guessed from the largest marker spread; pass up_axis= to be sure"
+            notes.append(f"up axis {axis_name(up)} guessed from the largest marker spread; pass up_axis= (--up-axis) to be sure"
                          if spread is not None else "no data to find the up axis; kept +z")
         forward = _forward_from_pelvis(positions_m, names, up)
         how_forward = "from the ASIS-PSIS direction"

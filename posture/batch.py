@@ -35,7 +35,8 @@ REQUIRED_COLUMNS = ("capture", "subject", "stature_m", "mass_kg", "sex")
 OPTIONAL_COLUMNS = ("static", "grf")
 #: optional text columns: ``task`` says what the subject did (``driving (sedan)``, ``sit-to-stand``),
 #: so a knowledge base can be built from one task (``posture kb build --task``)
-TEXT_COLUMNS = ("task",)
+#: ``up_axis`` overrides the reader's guess; ``seated`` = all declares every frame seated (no legs measured)
+TEXT_COLUMNS = ("task", "up_axis", "seated")
 SUMMARY_COLUMNS = ("trial", "subject", "capture", "status", "error", "runtime_s",
                    "frames", "seated_frames", "marker_rms_m", "folder")
 #: summary.json keys copied into batch_summary.csv when the trial function returns them
@@ -61,6 +62,8 @@ class Trial:
     problem: str | None = None
     subject_name: str = field(default="")
     task: str = ""
+    up_axis: str = ""
+    seated: str = ""
 
 
 def _cell(value: Any) -> str:
@@ -133,7 +136,7 @@ def _trial_of_row(base: Path, manifest: Path, i: int, row: Mapping[str, Any]) ->
             problem = f"{where}: {exc}"
     return Trial(name=Path(capture_text).stem or f"row{i + 2}", row=i + 2, capture=capture, subject=subject,
                  static=extra["static"], grf=extra["grf"], problem=problem, subject_name=subject_name,
-                 task=_cell(row.get("task")))
+                 task=_cell(row.get("task")), up_axis=_cell(row.get("up_axis")), seated=_cell(row.get("seated")))
 
 
 def _number(text: Any, column: str, where: str) -> float:
@@ -178,6 +181,8 @@ def fingerprint(trial: Trial, options: Mapping[str, Any]) -> dict[str, Any]:
         "grf_sha256": file_sha256(trial.grf),
         "subject": None if s is None else [s.name, s.stature_m, s.mass_kg, s.sex, s.population],
         "task": trial.task,
+        "up_axis": trial.up_axis,
+        "seated": trial.seated,
         "options": {k: options[k] for k in sorted(options)},
     }
 

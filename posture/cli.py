@@ -15,6 +15,7 @@ import importlib
 import importlib.util
 import sys
 import traceback
+import warnings
 from pathlib import Path
 
 #: subcommand -> (module, one-line help)
@@ -79,9 +80,16 @@ def _command_of(argv: list[str]) -> str | None:
     return None
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings as users read them: one line, no source location (``--debug`` keeps Python's form)."""
+    print(f"posture: warning: {message}", file=sys.stderr if file is None else file)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
+    if not debug:
+        warnings.showwarning = _one_line_warning
     try:
         parser = build_parser(_command_of(argv))
         args = parser.parse_args(argv)

@@ -142,7 +142,8 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
                   cutoff_hz: float | None = DEFAULT_CUTOFF_HZ, wheel: bool = False,
                   comfort_source: str = "consensus",
                   subjects_dir: str | os.PathLike | None = None, task: str | None = None,
-                  reference_seat: str | os.PathLike | None = None) -> dict[str, Any]:
+                  reference_seat: str | os.PathLike | None = None, up_axis: str | None = None,
+                  seated: str = "auto") -> dict[str, Any]:
     """Process one capture and write its results folder.
 
     Parameters
@@ -155,6 +156,9 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
     cutoff_hz : low-pass cut-off of the joint coordinates before inverse dynamics.
     wheel : the hands hold a steering wheel (bilateral hand contacts).
     comfort_source : comfort ranges (``posture.comfort.load_ranges``).
+    up_axis : the captures' up axis ('y', '+z', ...) when the reader's guess is wrong (it warns).
+    seated : "auto" detects the seated frames from the angles (``posture.seated``); "all" declares
+        every frame seated, for captures whose legs are not measured (a wheelchair, upper body only).
     reference_seat : CSV (``time_s``, ``z_ms2``) of the seat acceleration the trial's vibration
         indices are computed for; the bundled synthetic road signal when omitted.
     task : what the subject did (``driving (sedan)``, ``sit-to-stand``), recorded in summary.json.
@@ -188,20 +192,22 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
     capture_path = _existing(capture_path, "capture")
     static, grf = _existing(static, "static"), _existing(grf, "grf")
 
-    capture = read_capture(capture_path)
+    if seated not in ("auto", "all"):
+        raise CaptureError(f"seated={seated!r}: use 'auto' (detect the seated frames) or 'all' (every frame is seated).")
+    capture = read_capture(capture_path, up_axis=up_axis)
     skeleton = build_skeleton(subject)
     personalisation = None
     if static is not None:
         from .scale import personalise_cached, save_personalisation
 
         skeleton, reused = personalise_cached(skeleton, static, static_sha256=file_sha256(static),
-                                              cache_dir=subjects_dir)
+                                              cache_dir=subjects_dir, up_axis=up_axis)
         personalisation = "reused" if reused else "fitted"
         save_personalisation(out / "personalisation.json", skeleton)
     motion = fit(capture, skeleton)
 
     angles = joint_angles(skeleton, motion)
-    seated = np.asarray(seated_mask(angles), bool)
+    seated = np.ones(len(angles), bool) if seated == "all" else np.asarray(seated_mask(angles), bool)
     angles.insert(1, "seated", seated.astype(int))
     torques, contacts = joint_torques(skeleton, motion, grf=grf, cutoff_hz=cutoff_hz, seated=seated,
                                       wheel=wheel, grf_rotation=_grf_rotation(capture) if grf else None)
@@ -273,5 +279,6 @@ SUBJECTS_FOLDER = "subjects"
 
 def process_manifest_trial(trial, trial_dir: str | os.PathLike, **options: Any) -> Mapping[str, Any]:
     """The batch runner's default trial function: one manifest row through :func:`process_trial`."""
-    options = {"subjects_dir": Path(trial_dir).parent / SUBJECTS_FOLDER, "task": trial.task or None, **options}
+    options = {"subjects_dir": Path(trial_dir).parent / SUBJECTS_FOLDER, "task": trial.task or None,
+               "up_axis": trial.up_axis or None, "seated": trial.seated or "auto", **options}
     return process_trial(trial.capture, trial.subject, static=trial.static, grf=trial.grf, out_dir=trial_dir, **options)

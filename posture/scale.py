@@ -185,7 +185,8 @@ def _cache_key(subject: Subject, static_sha256: str) -> str:
 
 
 def personalise_cached(skeleton: Skeleton, static_path: str | os.PathLike, *, static_sha256: str,
-                       cache_dir: str | os.PathLike | None = None) -> tuple[Skeleton, bool]:
+                       cache_dir: str | os.PathLike | None = None,
+                       up_axis: str | None = None) -> tuple[Skeleton, bool]:
     """``personalise`` once per subject and static trial; later calls reuse the saved result.
 
     The personalisation of a subject (name, body and segment tables) from one static trial
@@ -203,7 +204,7 @@ def personalise_cached(skeleton: Skeleton, static_path: str | os.PathLike, *, st
                 return cached, True
         except SkeletonError:
             pass  # unreadable (e.g. written by an older version): personalise again and replace it
-    out = personalise(skeleton, read_capture(static_path))
+    out = personalise(skeleton, read_capture(static_path, up_axis=up_axis))
     if path is not None:
         save_personalisation(path, out)
     return out, False

@@ -111,11 +111,29 @@ def test_wide_csv_unit_suffix_is_read(tmp_path):
     assert c.marker("C7")[0, 2] == pytest.approx(1.45, abs=1e-9)
 
 
+def test_up_axis_from_the_floor_when_only_upper_body_markers(tmp_path):
+    """Wheelchair racing: trunk near horizontal, no pelvis; the lab origin is on the floor (y up)."""
+    p = tmp_path / "racing.csv"
+    rng = np.random.default_rng(1)
+    # head in front of and as low as the hands: head-above-forearm would say x
+    head = np.array([-0.15, 0.91, -0.10])
+    hands = np.array([-0.85, 0.97, 0.23])
+    wheel = np.array([-0.93, 0.45, -0.29])
+    pts = np.vstack([head + rng.normal(0, 0.03, (3, 3)), hands + rng.normal(0, 0.03, (3, 3)), wheel[None]])
+    t = np.arange(10) / 50.0
+    table = {"time_s": t} | {f"m{j}_{a}_m": np.full(t.size, pts[j, k]) for j in range(len(pts)) for k, a in enumerate("xyz")}
+    pd.DataFrame(table).to_csv(p, index=False)
+    with pytest.warns(CaptureWarning, match="guessed from the floor"):
+        c = read_capture(p)
+    assert c.metadata["up_axis"] == "+y"
+
+
 def test_up_axis_from_marker_spread_is_a_warned_guess(tmp_path):
     """Unknown labels, no file statement: the tallest per-frame spread is taken as up, and said so."""
     p = tmp_path / "blobs.csv"
     rng = np.random.default_rng(0)
-    pts = rng.uniform([-0.2, 0.0, -0.1], [0.2, 1.7, 0.1], size=(8, 3))  # tall along y
+    # tall along y; every axis positive (origin off the floor), so the floor rule cannot decide
+    pts = rng.uniform([0.8, 0.0, 2.0], [1.2, 1.7, 2.2], size=(8, 3))
     t = np.arange(10) / 50.0
     table = {"time_s": t} | {f"m{j}_{a}_m": np.full(t.size, pts[j, k]) for j in range(8) for k, a in enumerate("xyz")}
     pd.DataFrame(table).to_csv(p, index=False)

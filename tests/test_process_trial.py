@@ -150,3 +150,13 @@ def test_the_reference_seat_signal_can_be_set(tmp_path):
     assert vib["reference_aw_ms2"] == pytest.approx(iso2631.evaluate(z, 200.0, "Wk").aw_ms2, rel=1e-9)
     assert vib["reference_aw_ms2"] == pytest.approx(1.5 / np.sqrt(2) * abs(iso2631.weighting_response("Wk", [4.0])[0]),
                                                     rel=0.01)
+
+
+def test_every_frame_can_be_declared_seated_and_the_up_axis_given(tmp_path):
+    trc, _ = slice_with_grf(tmp_path, 300, 340)  # standing up: not all of it is detected as seated
+    s = process_trial(trc, SUBJECT, out_dir=tmp_path / "all", seated="all", up_axis="z")
+    assert s["seated_frames"] == s["frames"] == 40
+    assert not any("up axis" in w and "inferred" in w for w in s["warnings"])
+    assert any("up axis +z as given" in w for w in s["warnings"])
+    with pytest.raises(CaptureError, match="seated='sometimes'"):
+        process_trial(trc, SUBJECT, out_dir=tmp_path / "bad", seated="sometimes")

@@ -18,6 +18,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cutoff-hz", type=float, default=6.0,
                         help="low-pass cut-off of the joint coordinates before inverse dynamics (default 6 Hz)")
     parser.add_argument("--wheel", action="store_true", help="the hands hold a steering wheel")
+    parser.add_argument("--up-axis", default=None, metavar="AXIS",
+                        help="the captures' up axis (x, y, z, -y, ...) when the reader's guess is wrong")
+    parser.add_argument("--seated", choices=("auto", "all"), default="auto",
+                        help="auto: detect the seated frames; all: every frame is seated (legs not measured)")
     parser.add_argument("--task", default=None, help="what the subject did, e.g. 'driving (sedan)' (kept in summary.json)")
     parser.add_argument("--out", type=Path, required=True, help="results folder of the trial")
 
@@ -29,7 +33,8 @@ def run(args: argparse.Namespace) -> int:
     from posture.process import process_trial
 
     s = process_trial(args.capture, subject, static=args.static, grf=args.grf, out_dir=args.out,
-                      cutoff_hz=args.cutoff_hz, wheel=args.wheel, task=args.task, reference_seat=args.reference_seat)
+                      cutoff_hz=args.cutoff_hz, wheel=args.wheel, task=args.task, reference_seat=args.reference_seat,
+                      up_axis=args.up_axis, seated=args.seated)
     med = s["angles_seated_median_deg"]
     shown = ", ".join(f"{k} {med[k]:.1f}" for k in ("trunk_inclination", "trunk_thigh_l", "knee_l", "knee_r")
                       if med.get(k) is not None)
