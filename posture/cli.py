@@ -87,9 +87,14 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    with warnings.catch_warnings():  # restored on return: main() may run inside a larger program
+        if "--debug" not in argv:
+            warnings.showwarning = _one_line_warning
+        return _main(argv)
+
+
+def _main(argv: list[str]) -> int:
     debug = "--debug" in argv
-    if not debug:
-        warnings.showwarning = _one_line_warning
     try:
         parser = build_parser(_command_of(argv))
         args = parser.parse_args(argv)
