@@ -3,7 +3,9 @@
 Computed from the fitted skeleton's joint-centre frames, vectorised over frames:
 
 - ``neck_flexion``: head line (C7/T1 -> vertex) vs trunk line (mid hip joint centres -> C7/T1)
-  in the thorax sagittal plane; 0 = aligned, + = head forward.
+  in the thorax sagittal plane, + = head forward; 0 = head aligned with the trunk as in the
+  skeleton's anatomical posture (every joint at 0): the vertex sits in front of C7, so the raw
+  line angle there is about 16 deg and is taken off.
 - ``trunk_inclination``: trunk line from vertical in the body's sagittal plane; + = recline.
   The body's sagittal plane (the "vehicle" plane of the definitions) is the vertical plane
   through the pelvis's forward axis, so the result does not depend on the lab's heading.
@@ -97,7 +99,12 @@ def _kinematics(skeleton: Skeleton, q: np.ndarray) -> tuple[dict[str, np.ndarray
 
 def _compute(skeleton: Skeleton, q: np.ndarray) -> dict[str, np.ndarray]:
     """Every angle (deg) as (T,) arrays, regardless of which joints were held."""
-    c, R = _kinematics(skeleton, q)
+    anatomical = pin.neutral(skeleton.model)  # every joint at 0: head aligned with the trunk
+    c, R = _kinematics(skeleton, np.vstack([q, anatomical[None]]))
+    zero = {k: v[-1:] for k, v in c.items()}, {k: v[-1:] for k, v in R.items()}
+    c, R = {k: v[:-1] for k, v in c.items()}, {k: v[:-1] for k, v in R.items()}
+    neck_zero = _signed_in_plane(zero[0]["c7"] - zero[0]["mid_hip"], zero[0]["head_vertex"] - zero[0]["c7"],
+                                 zero[1]["thorax"][:, :, 1])[0]
     up = np.array([0.0, 0.0, 1.0])
     pelvis_fwd = R["pelvis"][:, :, 0].copy()
     pelvis_fwd[:, 2] = 0.0
@@ -107,7 +114,7 @@ def _compute(skeleton: Skeleton, q: np.ndarray) -> dict[str, np.ndarray]:
     pelvis_y = R["pelvis"][:, :, 1]
     trunk = c["c7"] - c["mid_hip"]
     out = {
-        "neck_flexion": _signed_in_plane(trunk, c["head_vertex"] - c["c7"], thorax_y),
+        "neck_flexion": _signed_in_plane(trunk, c["head_vertex"] - c["c7"], thorax_y) - neck_zero,
         "trunk_inclination": _signed_in_plane(np.broadcast_to(up, trunk.shape), trunk, -body_left),
     }
     for s in SIDES:

@@ -122,3 +122,15 @@ def test_a_driver_with_extended_knees_is_seated() -> None:
     table = pd.DataFrame({"time_s": t, "knee_l_deg": knee, "knee_r_deg": knee - 8.0,
                           "trunk_thigh_l_deg": 102.0, "trunk_thigh_r_deg": 103.0})
     assert seated_mask(table).all()
+
+
+def test_neck_flexion_is_zero_with_the_head_aligned_and_follows_the_neck_joint() -> None:
+    import pinocchio as pin
+
+    from skeletons import Subject, build_skeleton
+
+    sk = build_skeleton(Subject(1.68, 64.0, "female"))
+    q = pin.neutral(sk.model)
+    assert angles_at(sk, q)["neck_flexion"] == pytest.approx(0.0, abs=1e-9)
+    q[sk.joints["neck"][0]] = np.radians(20.0)  # the neck's flexion coordinate
+    assert angles_at(sk, q)["neck_flexion"] == pytest.approx(20.0, abs=0.5)
