@@ -149,7 +149,9 @@ def test_stature_slider_changes_the_posture(viewer, browser) -> None:
         thumb = page.locator('[role=slider][aria-valuemin="1.4"][aria-valuemax="2.1"]')  # the stature slider
         thumb.focus()
         thumb.press("End")  # to the tallest body, 2.10 m
-        assert wait_for(lambda: session.manikin.skeleton.subject.stature_m == pytest.approx(2.10))
+        # the posture is complete when the status line names it (it is written after the pose)
+        assert wait_for(lambda: session.manikin.skeleton.subject.stature_m == pytest.approx(2.10)
+                        and "neutral seated posture" in session.panels.kb.info.content)
         # 0.30 m taller: the neck joint (C7) rises by the trunk's share of stature (~0.3) -> ~0.09 m
         assert head_above_pelvis_m() - before == pytest.approx(0.09, abs=0.03)
         assert "neutral seated posture" in session.panels.kb.info.content
@@ -199,6 +201,7 @@ def test_png_and_mp4_exports_are_rendered_by_the_browser(viewer, browser, tmp_pa
         page.get_by_role("button", name="GLB of the manikin").click()
         assert wait_for(lambda: bool(sent)), session.panels.export.info.content
         assert sent[0][0] == "T1.glb" and sent[0][1][:4] == b"glTF"
-        assert "Sent T1.glb" in session.panels.export.info.content
+        # the status line follows the download in the same callback, just after it
+        assert wait_for(lambda: "Sent T1.glb" in session.panels.export.info.content), session.panels.export.info.content
     finally:
         page.close()
