@@ -69,7 +69,6 @@ def read_c3d_fields(path: str) -> dict[str, Any]:
         "rate_hz": float(c["header"]["points"]["frame_rate"]),
         "first_frame": int(c["header"]["points"]["first_frame"]),
         "units": str(units[0]).strip() if units else None,
-        "x_screen": str(_param(params, "POINT", "X_SCREEN")[0]) if _param(params, "POINT", "X_SCREEN") else None,
         "y_screen": str(_param(params, "POINT", "Y_SCREEN")[0]) if _param(params, "POINT", "Y_SCREEN") else None,
         "model_outputs": sorted({str(n).strip() for g in MODEL_OUTPUT_GROUPS for n in _param(params, "POINT", g)}),
         "vendor": _manufacturer(params),

@@ -20,6 +20,9 @@ import numpy as np
 from skeletons.errors import CaptureError
 
 AXES = "xyz"
+#: OpenSim's axes (x forward, y up, z right) -> the project's (x forward, y left, z up), for
+#: column vectors: ``project = OPENSIM_TO_PROJECT @ opensim`` (and ``opensim = project @ it`` for rows)
+OPENSIM_TO_PROJECT = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 #: (upper segment, lower segment) pairs tried in order to find "up" from named markers
 VERTICAL_PAIRS = (("head", "pelvis"), ("thorax", "pelvis"), ("head", "thigh"), ("head", "shank"),
                   ("head", "foot"), ("thorax", "foot"), ("pelvis", "foot"))

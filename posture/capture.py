@@ -19,7 +19,7 @@ from skeletons.markers import match_markerset, model_output_labels, registry, st
 
 from ._c3d import read_c3d, write_c3d_file
 from ._c3d_guard import DEFAULT_TIMEOUT_S
-from ._frames import describe_rotation, file_to_project
+from ._frames import OPENSIM_TO_PROJECT, describe_rotation, file_to_project
 from ._raw import RawCapture
 from ._trc import format_trc, is_trc_text, opensim_family, read_trc
 from ._units import resolve_units
@@ -210,7 +210,7 @@ def read_capture(path: str | os.PathLike, *, units: str | None = None, up_axis: 
 
 
 #: project frame -> OpenSim's (x forward, y up, z right): file = project @ OPENSIM_AXES
-OPENSIM_AXES = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+OPENSIM_AXES = OPENSIM_TO_PROJECT
 
 
 def write_trc(path: str | os.PathLike, capture: Capture, *, opensim_axes: bool = False) -> Path:

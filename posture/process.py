@@ -197,10 +197,11 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
     capture = read_capture(capture_path, up_axis=up_axis)
     skeleton = build_skeleton(subject)
     personalisation = None
+    static_sha256 = file_sha256(static)
     if static is not None:
         from .scale import personalise_cached, save_personalisation
 
-        skeleton, reused = personalise_cached(skeleton, static, static_sha256=file_sha256(static),
+        skeleton, reused = personalise_cached(skeleton, static, static_sha256=static_sha256,
                                               cache_dir=subjects_dir, up_axis=up_axis)
         personalisation = "reused" if reused else "fitted"
         save_personalisation(out / "personalisation.json", skeleton)
@@ -245,7 +246,7 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
         "capture": {"file": str(capture_path.resolve()), "sha256": file_sha256(capture_path),
                     "format": capture.metadata.get("format", capture_path.suffix.lstrip(".").lower()),
                     "rate_hz": capture.rate_hz, "markers": capture.n_markers},
-        "static": None if static is None else {"file": str(static.resolve()), "sha256": file_sha256(static),
+        "static": None if static is None else {"file": str(static.resolve()), "sha256": static_sha256,
                                                "personalisation": personalisation},
         "grf": None if grf is None else {"file": str(grf.resolve()), "sha256": file_sha256(grf)},
         "task": task or None,

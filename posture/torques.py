@@ -28,18 +28,18 @@ import pinocchio as pin
 
 from skeletons.errors import CaptureError, PostureError
 
+from ._frames import OPENSIM_TO_PROJECT
+from ._units import unit_scale
 from .contacts import MU, ContactSolver, external_forces, group_forces, seated_sites
 from .filters import DEFAULT_CUTOFF_HZ, smooth_motion
 from .types import Motion
 
 __all__ = ["OPENSIM_TO_LAB", "joint_torques", "torque_columns", "read_grf", "plates_at", "heading"]
 
-#: OpenSim ground (x forward, y up, z right) -> lab (x forward, y left, z up)
-OPENSIM_TO_LAB = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+#: OpenSim ground (x forward, y up, z right) -> lab (x forward, y left, z up), column vectors
+OPENSIM_TO_LAB = OPENSIM_TO_PROJECT
 #: a force plate reading below this vertical force (N) is treated as unloaded
 PLATE_THRESHOLD_N = 20.0
-#: a residual base wrench above this fraction of body weight counts as "support not in equilibrium"
-EQUILIBRIUM_TOLERANCE = 1e-6
 
 
 def torque_columns(model: pin.Model) -> list[str]:
@@ -139,10 +139,9 @@ def _read_c3d_plates(path: Path) -> tuple[np.ndarray, list[dict[str, np.ndarray]
     if not platforms or rate <= 0 or platforms[0]["force"].shape[1] == 0:
         raise CaptureError(f"{path.name}: the C3D has no force platform data. Pass a GRF .mot or leave --grf out "
                            "to estimate the support.")
-    to_m = {"mm": 1e-3, "m": 1.0}
     plates = []
     for i, p in enumerate(platforms, start=1):
-        pos = to_m.get(str(p["unit_position"]).strip(), 1e-3)
+        pos = unit_scale(str(p["unit_position"]), path.name, what="force-plate position unit")
         mom = 1e-3 if str(p["unit_moment"]).strip().lower() == "nmm" else 1.0
         plates.append({"name": f"platform_{i}", "force": np.asarray(p["force"], float).T,
                        "point": np.asarray(p["center_of_pressure"], float).T * pos,

@@ -29,9 +29,3 @@ def read_reference(name: str) -> pd.DataFrame:
     ``comment='#'`` is not used on purpose: some cells contain ``#``.
     """
     return pd.read_csv(data_path("reference", name), skiprows=1)
-
-
-def reference_source(name: str) -> str:
-    """The source line (without ``#``) of a reference CSV."""
-    with open(data_path("reference", name), encoding="utf-8") as f:
-        return f.readline().lstrip("#").strip()

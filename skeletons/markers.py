@@ -19,7 +19,7 @@ from .datafiles import data_path
 from .errors import PostureError
 
 __all__ = [
-    "MARKERSETS", "Marker", "registry", "markers", "canonical_name", "segment_of", "match_markerset",
+    "MARKERSETS", "Marker", "registry", "markers", "canonical_name", "match_markerset",
     "normalise_label", "strip_prefix", "model_output_labels",
 ]
 
@@ -141,11 +141,6 @@ def canonical_name(label: str, markerset: str | None = None) -> str | None:
     ('RASI', 'RELB', None)
     """
     return _alias_index(markerset)[0].get(normalise_label(label))
-
-
-def segment_of(name: str) -> str | None:
-    """Registry segment of a canonical name (None when unknown)."""
-    return next((m.segment for m in registry() if m.name == name), None)
 
 
 def match_markerset(labels: Iterable[str], markerset: str | None = None) -> tuple[str, dict[str, str], list[str]]:

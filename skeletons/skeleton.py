@@ -88,7 +88,3 @@ class Skeleton:
         """World positions (m) of every joint-centre frame at ``q``."""
         return self.frame_positions(q, self.joint_centre_frames, data)
 
-    def coordinate_names(self) -> tuple[str, ...]:
-        """Name of each q entry: ``pelvis_tx ... pelvis_qw`` then one per revolute joint."""
-        base = ("pelvis_tx", "pelvis_ty", "pelvis_tz", "pelvis_qx", "pelvis_qy", "pelvis_qz", "pelvis_qw")
-        return base + tuple(self.model.names[j] for j in range(2, self.model.njoints))
