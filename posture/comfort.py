@@ -33,6 +33,8 @@ angles with a range.
 """
 from __future__ import annotations
 
+import functools
+
 import math
 import os
 from pathlib import Path
@@ -94,6 +96,13 @@ def _literature() -> pd.DataFrame:
     return t
 
 
+@functools.cache
+def _literature_ranges(source: str) -> pd.DataFrame:
+    """The ranges of a bundled source, built once per process: comfort_ranges.csv never changes
+    (like the marker registry) and every verdict needs them (viewer frames, kb queries, trials)."""
+    return _from_literature(source)
+
+
 def _from_literature(source: str) -> pd.DataFrame:
     t = _literature()
     if source in ("consensus", "consensus_checked"):
@@ -102,7 +111,7 @@ def _from_literature(source: str) -> pd.DataFrame:
         if source == "consensus_checked":
             t = t[t["evidence"] == "checked_secondary"]
     else:
-        known = sorted(set(_literature()["source"]))
+        known = sorted(set(t["source"]))
         t = t[t["source"] == source]
         if t.empty:
             raise ComfortError(
@@ -178,7 +187,7 @@ def load_ranges(source: str | os.PathLike = "consensus") -> pd.DataFrame:
         if not path.is_file():
             raise ComfortError(f"{path}: comfort-range table not found. Check the path.")
         return _from_user_csv(path)
-    return _from_literature(text)
+    return _literature_ranges(text).copy()  # a copy: callers may edit their table
 
 
 def discomfort_scores(values_deg: np.ndarray, low_deg: np.ndarray, high_deg: np.ndarray) -> np.ndarray:

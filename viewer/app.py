@@ -16,6 +16,8 @@ vibration response all come from ``skeletons``, ``posture`` and ``kb`` calls.
 """
 from __future__ import annotations
 
+import functools
+
 import importlib
 import math
 import threading
@@ -257,13 +259,14 @@ class Session:
         with self.lock:
             try:
                 skeleton = self.app.skeleton_for(Subject(stature_m, mass_kg, sex, name=f"{stature_m:.2f} m {mass_kg:.1f} kg"))
-                kb_text = self.app.kb_markdown(stature_m, mass_kg, sex)
+                prediction = self.app.kb_prediction(stature_m, mass_kg, sex)  # one query for text and pose
+                kb_text = self.app.kb_markdown(stature_m, mass_kg, sex, prediction=prediction)
+                kb_pose = self.app.kb_posture(skeleton, stature_m, mass_kg, sex, prediction=prediction)
             except PostureError as exc:
                 self.panels.kb.info.content = f"⚠ {exc}"
                 return
             self.body_text = kb_text
             from_trial = self.manikin is None or self.showing.startswith(("trial", "nothing"))
-            kb_pose = self.app.kb_posture(skeleton, stature_m, mass_kg, sex)
             if kb_pose is not None:  # the knowledge base's predicted posture (0.1-0.2 s)
                 q, what, verdicts = kb_pose
                 self._pose_body(skeleton, q, what, verdicts)
@@ -385,7 +388,6 @@ class ViewerApp:
         self.sessions: dict[int, Session] = {}
         self.first_view_s: float | None = None
         self._skeletons: dict[Subject, Any] = {}
-        self._ranges: Any = None
         self._started_at = 0.0
         self._lock = threading.Lock()
 
@@ -490,9 +492,7 @@ class ViewerApp:
         comfort = _optional("posture.comfort")
         if comfort is None or not angles_deg:
             return {}, {}
-        if self._ranges is None:
-            self._ranges = comfort.load_ranges()
-        table = comfort.comfort_table(angles_deg, ranges=self._ranges)
+        table = comfort.comfort_table(angles_deg)
         verdicts = dict(zip(table["angle"], table["verdict"]))
         ranges = {a: (lo, hi) for a, lo, hi in zip(table["angle"], table["low_deg"], table["high_deg"])}
         return verdicts, ranges
@@ -524,26 +524,29 @@ class ViewerApp:
         return p.q, (f"predicted in package {self.package.name} (seat travel {p.seat_travel_fraction:.2f}"
                      f"{index_text}{unmet}{out})"), verdicts
 
-    def kb_posture(self, skeleton: Any, stature_m: float, mass_kg: float, sex: str
-                   ) -> tuple[np.ndarray, str, dict[str, str]] | None:
+    def kb_prediction(self, stature_m: float, mass_kg: float, sex: str) -> dict | None:
+        """The knowledge base's ``query(...).to_dict()`` for this body; None without a knowledge base."""
+        kb = self.source.kb
+        return None if kb is None else kb.query(stature_m=stature_m, mass_kg=mass_kg, sex=sex).to_dict()
+
+    def kb_posture(self, skeleton: Any, stature_m: float, mass_kg: float, sex: str, *,
+                   prediction: dict | None = None) -> tuple[np.ndarray, str, dict[str, str]] | None:
         """(q, description, verdicts) of the knowledge base's predicted angles for this body, posed
         on the skeleton by ``posture.predict.pose_from_angles``; None without a knowledge base."""
-        kb = self.source.kb
         predict = _optional("posture.predict")
-        if kb is None or predict is None:
+        d = prediction if prediction is not None else self.kb_prediction(stature_m, mass_kg, sex)
+        if d is None or predict is None:
             return None
-        d = kb.query(stature_m=stature_m, mass_kg=mass_kg, sex=sex).to_dict()
         q, worst = predict.pose_from_angles(skeleton, d["angles_deg"], q_start=self.seated_q(skeleton))
         flag = " — extrapolated" if d["extrapolated"] else ""
         return q, (f"knowledge-base posture{flag} ({len(d['angles_deg'])} predicted angles matched "
                    f"to within {worst:.1f} deg)"), dict(d["comfort"].get("verdicts", {}))
 
-    def kb_markdown(self, stature_m: float, mass_kg: float, sex: str) -> str:
+    def kb_markdown(self, stature_m: float, mass_kg: float, sex: str, *, prediction: dict | None = None) -> str:
         """The knowledge base's prediction for this body: angles ± sd, extrapolation warning."""
-        kb = self.source.kb
-        if kb is None:
+        d = prediction if prediction is not None else self.kb_prediction(stature_m, mass_kg, sex)
+        if d is None:
             return "Knowledge base: " + (self.source.kb_problem or "none loaded; start with 'posture view KB_FILE'.")
-        d = kb.query(stature_m=stature_m, mass_kg=mass_kg, sex=sex).to_dict()
         lines = []
         if d["extrapolated"]:
             lines.append(f"⚠ **Extrapolation**: this body lies {d['hull_distance']:.1f} sd outside the measured "
@@ -589,6 +592,7 @@ def _bundled_package() -> Any:
     return bundled_package("sedan")
 
 
+@functools.lru_cache(maxsize=256)  # depends on the seat signal only, not on the body: sliders repeat it
 def _iso_label(freq_hz: float, seat_rms_ms2: float) -> str:
     """ISO 2631-1 comfort label of a vertical sinusoid at the seat, from posture.vibration.iso2631."""
     iso = _optional("posture.vibration.iso2631")
