@@ -7,7 +7,6 @@ previous database as it was. The same trial (capture sha256 + subject) is stored
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import sqlite3
@@ -21,6 +20,8 @@ import pandas as pd
 
 from posture.angle_names import ANGLE_COLUMNS, ANGLE_NAMES
 from posture.atomic import atomic_path
+from posture.batch import file_sha256
+from posture.seated import seated_stats, summarised_columns
 from skeletons.errors import KnowledgeBaseError, PostureError
 from skeletons.types import check_body, check_sex
 
@@ -91,24 +92,17 @@ def _number(v: Any) -> float:
     return f if math.isfinite(f) else math.nan
 
 
-def _seated_median(folder: Path, csv_name: str, seated: np.ndarray | None) -> dict[str, float]:
-    """Per-column median of a results CSV over seated frames (all frames without a mask)."""
+def _read_table(folder: Path, csv_name: str) -> pd.DataFrame | None:
     path = folder / csv_name
-    if not path.is_file():
+    return pd.read_csv(path) if path.is_file() else None
+
+
+def _seated_median(table: pd.DataFrame | None, seated: np.ndarray | None) -> dict[str, float]:
+    """Median over seated frames (all frames without a mask) of the quantities summary.json keeps."""
+    if table is None:
         return {}
-    table = pd.read_csv(path)
-    cols = [c for c in table.columns if c not in ("time_s", "seated")]
     rows = seated if seated is not None and len(seated) == len(table) and seated.any() else np.ones(len(table), bool)
-    return {c: _number(table.loc[rows, c].median()) for c in cols}
-
-
-def _seated_mask(folder: Path) -> np.ndarray | None:
-    """(T,) True on seated frames, from angles.csv; None without it."""
-    path = folder / "angles.csv"
-    if not path.is_file():
-        return None
-    table = pd.read_csv(path, usecols=lambda c: c == "seated")
-    return table["seated"].to_numpy() > 0.5 if "seated" in table else None
+    return seated_stats(table, rows, summarised_columns(table))[0]
 
 
 def _trial_values(folder: Path, summary: dict[str, Any]) -> dict[str, tuple[str, float]]:
@@ -116,14 +110,15 @@ def _trial_values(folder: Path, summary: dict[str, Any]) -> dict[str, tuple[str,
     values: dict[str, tuple[str, float]] = {}
     angles = summary.get("angles_seated_median_deg") or {}
     fallback = len(angles) < len(ANGLE_NAMES) or not all(summary.get(k) for k, _, _ in SEATED_MEDIANS)
-    seated = _seated_mask(folder) if fallback else None
+    angles_table = _read_table(folder, "angles.csv") if fallback else None  # read once: mask and medians
+    seated = angles_table["seated"].to_numpy() > 0.5 if angles_table is not None and "seated" in angles_table else None
     if len(angles) < len(ANGLE_NAMES):
-        medians = _seated_median(folder, "angles.csv", seated)
+        medians = _seated_median(angles_table, seated)
         angles = {**{n: medians.get(c) for n, c in zip(ANGLE_NAMES, ANGLE_COLUMNS)}, **angles}
     for name, col in zip(ANGLE_NAMES, ANGLE_COLUMNS):
         values[col] = ("angle", _number(angles.get(name)))
     for key, csv_name, kind in SEATED_MEDIANS:
-        got = summary.get(key) or _seated_median(folder, csv_name, seated)
+        got = summary.get(key) or _seated_median(_read_table(folder, csv_name), seated)
         values.update({q: (kind, _number(v)) for q, v in got.items()})
     comfort = summary.get("comfort") or {}
     for key in ("discomfort_index", "rula_grand_score"):
@@ -168,13 +163,10 @@ def read_trial(folder: str | Path) -> TrialRecord:
     if summary.get("seated_frames") == 0:
         raise KnowledgeBaseError(f"{folder}: no seated frame in this trial (summary.json seated_frames=0), so it "
                                  "holds no seated posture and is left out. Check the trial with 'posture view'.")
-    sha = capture.get("sha256")
+    sha = capture.get("sha256") or file_sha256(capture.get("file") or None)
     if not sha:
-        file = Path(capture.get("file") or "")
-        if not file.is_file():
-            raise KnowledgeBaseError(f"{path}: capture has no sha256 and its file {file} is not readable. "
-                                     "Rerun 'posture process', which records the hash.")
-        sha = hashlib.sha256(file.read_bytes()).hexdigest()
+        raise KnowledgeBaseError(f"{path}: capture has no sha256 and its file {capture.get('file')} is not "
+                                 "readable. Rerun 'posture process', which records the hash.")
     comfort = pd.read_csv(folder / "comfort.csv") if (folder / "comfort.csv").is_file() else None
     return TrialRecord(folder, summary, name, sex, stature_m, mass_kg, str(sha), _trial_values(folder, summary), comfort)
 

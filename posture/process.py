@@ -21,6 +21,7 @@ from .angle_names import ANGLE_COLUMNS, ANGLE_NAMES
 from .atomic import atomic_path, write_csv, write_json
 from .batch import file_sha256
 from .filters import DEFAULT_CUTOFF_HZ
+from .seated import seated_stats, summarised_columns
 from .types import Capture, Motion
 
 __all__ = ["SCHEMA", "MARKER_RMS_LIMIT_M", "process_trial", "process_manifest_trial",
@@ -75,18 +76,6 @@ def coordinates_table(skeleton, motion: Motion) -> pd.DataFrame:
     for jid in range(2, model.njoints):
         table[model.names[jid]] = np.degrees(q[:, model.joints[jid].idx_q])
     return table
-
-
-def seated_stats(table: pd.DataFrame, mask: np.ndarray, columns) -> tuple[dict[str, float | None], dict[str, list]]:
-    """Median and [min, max] of ``columns`` over the frames of ``mask`` (None where no value)."""
-    rows = table.loc[np.asarray(mask, bool), list(columns)]
-    med, rng = {}, {}
-    for c in columns:
-        x = rows[c].to_numpy(float)
-        x = x[np.isfinite(x)]
-        med[c] = float(np.median(x)) if x.size else None
-        rng[c] = [float(x.min()), float(x.max())] if x.size else None
-    return med, rng
 
 
 def _grf_rotation(capture: Capture) -> np.ndarray | None:
@@ -224,10 +213,8 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
 
     angle_med, angle_rng = seated_stats(angles, seated, ANGLE_COLUMNS)
     angles_deg = {name: angle_med[col] for name, col in zip(ANGLE_NAMES, ANGLE_COLUMNS)}
-    torque_cols = [c for c in torques.columns if c != "time_s"]
-    torque_med, _ = seated_stats(torques, seated, torque_cols)
-    force_cols = [c for c in contacts.columns if c.endswith("_n") and c != "residual_n"]
-    contact_med, _ = seated_stats(contacts, seated, force_cols)
+    torque_med, _ = seated_stats(torques, seated, summarised_columns(torques))
+    contact_med, _ = seated_stats(contacts, seated, summarised_columns(contacts))
     comfort = comfort_table({k: (np.nan if v is None else v) for k, v in angles_deg.items()}, source=comfort_source)
     write_csv(out / "comfort.csv", comfort)
     comfort_block = comfort_summary(comfort, angles_deg={k: v for k, v in angles_deg.items() if v is not None},

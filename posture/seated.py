@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["seated_mask", "KNEE_MAX_DEG", "TRUNK_THIGH_MAX_DEG", "MIN_DURATION_S", "MAX_SPEED_DEG_S"]
+__all__ = ["seated_mask", "seated_stats", "summarised_columns", "KNEE_MAX_DEG", "TRUNK_THIGH_MAX_DEG", "MIN_DURATION_S", "MAX_SPEED_DEG_S"]
 
 KNEE_MAX_DEG = 150.0
 TRUNK_THIGH_MAX_DEG = 135.0
@@ -74,3 +74,22 @@ def seated_mask(angles_table: pd.DataFrame, *, knee_max_deg: float = KNEE_MAX_DE
         still = ~(_speed(knee, dt, window) > max_speed_deg_s)
         mask = (knee < knee_max_deg) & (hip < trunk_thigh_max_deg) & still
     return _drop_short_runs(mask, max(1, int(round(min_duration_s / dt))))
+
+
+def summarised_columns(table: pd.DataFrame) -> list[str]:
+    """The quantities of a results table that summary.json summarises: not time, the seated flag,
+    contact application points or the unbalanced residual (kb build reads the same ones)."""
+    return [c for c in table.columns if c not in ("time_s", "seated", "residual_n")
+            and not c.endswith(("_px_m", "_py_m", "_pz_m"))]
+
+
+def seated_stats(table: pd.DataFrame, mask: np.ndarray, columns) -> tuple[dict[str, float | None], dict[str, list]]:
+    """Median and [min, max] of ``columns`` over the frames of ``mask`` (None where no value)."""
+    rows = table.loc[np.asarray(mask, bool), list(columns)]
+    med, rng = {}, {}
+    for c in columns:
+        x = rows[c].to_numpy(float)
+        x = x[np.isfinite(x)]
+        med[c] = float(np.median(x)) if x.size else None
+        rng[c] = [float(x.min()), float(x.max())] if x.size else None
+    return med, rng
