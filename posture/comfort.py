@@ -249,14 +249,16 @@ def l5s1_limits(subject) -> dict[str, float]:
 
     ``M = (F_limit - W_upper) * d``: the moment at which a single back-muscle equivalent at
     arm ``d`` plus the upper-body weight (de Leva 1996 head + trunk + both arms) reach the
-    NIOSH 1981 compression action limit (3400 N) or maximum permissible limit (6400 N).
+    NIOSH 1981 compression action limit (3400 N) or maximum permissible limit (6400 N). The
+    upper-body mass comes from ``skeletons.anthropometry.segment_table`` (de Leva 1996 or Shan &
+    Bohn 2003, as the subject's population says).
     """
+    from skeletons.anthropometry import segment_table  # the subject's segment masses (its population's table)
+
     consts = read_reference("niosh_l5s1.csv").set_index("quantity")["value"]
-    deleva = read_reference("deleva1996.csv")
-    sex = "M" if subject.sex == "male" else "F"
-    segs = deleva[(deleva["sex"] == sex) & deleva["segment"].isin(["Head", "Trunk"])]["mass_frac"].sum()
-    arms = deleva[(deleva["sex"] == sex) & deleva["segment"].isin(["Upper arm", "Forearm", "Hand"])]["mass_frac"].sum()
-    w_upper = float(segs + 2 * arms) * subject.mass_kg * G_MS2
+    masses = segment_table(subject)["mass_kg"]
+    upper = ["head", "thorax", "lumbar", "pelvis"] + [f"{seg}_{s}" for seg in ("upper_arm", "forearm", "hand") for s in SIDES]
+    w_upper = float(masses[upper].sum()) * G_MS2
     d = float(consts["erector_moment_arm"])
     return {"action_limit_nm": (float(consts["action_limit_compression"]) - w_upper) * d,
             "maximum_permissible_nm": (float(consts["maximum_permissible_compression"]) - w_upper) * d,

@@ -27,6 +27,7 @@ import pandas as pd
 from skeletons.errors import GapError
 
 from posture.vibration import FiveDOF
+from posture.vibration.fivedof import DEFAULT_SUBJECT, FIVEDOF_LINKS, MASS_NAMES, SYMMETRIC_LEGS
 
 from .engine import BASE, Candidate, Problem
 
@@ -34,12 +35,14 @@ from .engine import BASE, Candidate, Problem
 OUTPUTS = ("head_z", "torso_z", "lower_torso_z", "leg_l_z", "leg_r_z", "head_x", "apparent_mass")
 MEASUREMENT_COLUMNS = ("frequency_hz", "magnitude", "phase_deg", "output", "condition", "accel_rms_ms2",
                        "stature_m", "mass_kg", "sex")
-BODY = ("head", "torso", "lower_torso", "leg_l", "leg_r")
+BODY = MASS_NAMES
+#: the element (one stiffness and damping, shared by symmetric links) of each FiveDOF stiffness
+#: parameter; k5/c5 follow k4/c4 (``SYMMETRIC_LEGS``)
+ELEMENT_OF_STIFFNESS = {"k1": "neck", "k2": "spine", "k3": "hip", "k4": "foot", "k6": "seat"}
 #: each element of the base model and its (stiffness, damping) parameters in ``posture.vibration.FiveDOF``
-#: (k5/c5 follow k4/c4: the legs are symmetric)
-ELEMENT_PARAMS = {"neck": ("k1", "c1"), "spine": ("k2", "c2"), "hip": ("k3", "c3"), "foot": ("k4", "c4"),
-                  "seat": ("k6", "c6")}
-DEFAULT_BODY = (1.75, 75.0, "male")  # stature_m, mass_kg, sex when the measurement does not say
+ELEMENT_PARAMS = {e: (k, "c" + k[1:]) for k, e in ELEMENT_OF_STIFFNESS.items()}
+#: stature_m, mass_kg, sex when the measurement does not say
+DEFAULT_BODY = (DEFAULT_SUBJECT.stature_m, DEFAULT_SUBJECT.mass_kg, DEFAULT_SUBJECT.sex)
 SOFTENING_LINKS = ("spine", "hip", "seat")
 REFIT_FACTOR = 4.0  # the refit may scale each k and c by 1/4 ... 4
 REFIT_PRIOR_SD = 0.5  # prior sd of the refit's log multipliers (a body differs from the default by ~x1.6)
@@ -69,10 +72,9 @@ def base_body(stature_m: float, mass_kg: float, sex: str = "male") -> BaseBody:
     return BaseBody(dict(model.masses), {e: (model.params[k], model.params[c]) for e, (k, c) in ELEMENT_PARAMS.items()})
 
 
-#: the base links as data: (element, node a, node b); deformation = z_a - z_b, node "base" = seat/floor
-BASE_LINKS = (("neck", "head", "torso"), ("spine", "torso", "lower_torso"), ("hip", "lower_torso", "leg_l"),
-              ("hip", "lower_torso", "leg_r"), ("foot", "leg_l", "base"), ("foot", "leg_r", "base"),
-              ("seat", "lower_torso", "base"))
+#: the base links as data, from FiveDOF's topology: (element, node a, node b); deformation =
+#: z_a - z_b, node "base" = seat/floor; the seat link comes last
+BASE_LINKS = tuple((ELEMENT_OF_STIFFNESS[SYMMETRIC_LEGS.get(lk.k, lk.k)], lk.a, lk.b) for lk in FIVEDOF_LINKS)
 ELEMENTS = tuple(ELEMENT_PARAMS)
 _ELEMENT_OF_LINK = np.array([ELEMENTS.index(e) for e, _, _ in BASE_LINKS])
 _NECK, _SEAT = 0, len(BASE_LINKS) - 1

@@ -299,7 +299,7 @@ def evaluate_axes(signals: Mapping[str, np.ndarray], fs_hz: float, *,
         out[axis] = Iso2631Result(a, vdv(aw, fs_hz), mtvv(aw, fs_hz, method=method), crest_factor(aw),
                                   comfort_label(kk * a))
         vector2 = vector2 + (kk * aw) ** 2
-    av = float(np.sqrt(np.mean(vector2)))
+    av = vibration_total_value({ax: r.aw_ms2 for ax, r in out.items()}, {ax: k.get(ax, 1.0) for ax in out})
     per = {ax: r for ax, r in out.items()}
     out["combined"] = Iso2631Result(
         av,

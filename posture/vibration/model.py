@@ -107,15 +107,6 @@ class LumpedModel:
             )
         return LumpedModel(self.masses, self.links, {**self.params, **changes}, self.bounds, self.name)
 
-    def with_masses(self, **changes: float) -> LumpedModel:
-        """A copy with some masses changed (kg)."""
-        unknown = sorted(set(changes) - set(self.masses))
-        if unknown:
-            raise VibrationError(
-                f"{self.name}: unknown mass(es) {', '.join(unknown)}. Known: {', '.join(self.masses)}."
-            )
-        return LumpedModel({**self.masses, **changes}, self.links, self.params, self.bounds, self.name)
-
     def augmented(
         self,
         *,
