@@ -12,9 +12,9 @@ from typing import Any, Mapping
 
 import numpy as np
 import pandas as pd
-import pinocchio as pin
 
 from skeletons.errors import CaptureError
+from skeletons.osim import osim_coordinates
 from skeletons.types import Subject
 
 from .angle_names import ANGLE_COLUMNS, ANGLE_NAMES
@@ -61,21 +61,14 @@ def residuals_table(motion: Motion) -> pd.DataFrame:
 
 
 def coordinates_table(skeleton, motion: Motion) -> pd.DataFrame:
-    """Joint coordinates for OpenSim: pelvis tx/ty/tz (m), pelvis tilt/list/rotation and joints (deg).
-
-    Pelvis angles are roll-pitch-yaw of the pelvis in the lab (``R = Rz(rotation) Ry(tilt)
-    Rx(list)``), the other coordinates the revolute joint angles of the skeleton.
-    """
-    q = motion.q
-    model = skeleton.model
-    rpy = np.array([pin.rpy.matrixToRpy(pin.Quaternion(np.asarray(qq[3:7])).normalized().toRotationMatrix())
-                    for qq in q]).reshape(len(q), 3)
-    table = pd.DataFrame({"time": motion.time_s, "pelvis_tx": q[:, 0], "pelvis_ty": q[:, 1], "pelvis_tz": q[:, 2],
-                          "pelvis_list": np.degrees(rpy[:, 0]), "pelvis_tilt": np.degrees(rpy[:, 1]),
-                          "pelvis_rotation": np.degrees(rpy[:, 2])})
-    for jid in range(2, model.njoints):
-        table[model.names[jid]] = np.degrees(q[:, model.joints[jid].idx_q])
-    return table
+    """Joint coordinates for OpenSim, named as in the ``posture export osim`` model: pelvis
+    tx/ty/tz (m), pelvis list/tilt/rotation and the joints (deg) (``skeletons.osim.osim_coordinates``)."""
+    coords = osim_coordinates(skeleton, motion.q)
+    translations = ("pelvis_tx", "pelvis_ty", "pelvis_tz")
+    order = [*translations, "pelvis_list", "pelvis_tilt", "pelvis_rotation",
+             *(skeleton.model.names[j] for j in range(2, skeleton.model.njoints))]
+    return pd.DataFrame({"time": motion.time_s,
+                         **{c: coords[c] if c in translations else np.degrees(coords[c]) for c in order}})
 
 
 def _grf_rotation(capture: Capture) -> np.ndarray | None:

@@ -33,6 +33,8 @@ import pinocchio as pin
 from .skeleton import Skeleton
 
 GRAVITY = (0.0, -9.80665, 0.0)
+#: the pelvis's rotational coordinates, applied body-fixed about z, y, x (OpenSim's names)
+PELVIS_ROTATIONS = ("rotation", "tilt", "list")
 #: orientation (body-fixed x-y-z, rad) of the pelvis joint's frame on the ground: project z up -> OpenSim y up
 GROUND_ORIENTATION = (-np.pi / 2, 0.0, 0.0)
 
@@ -145,11 +147,11 @@ def to_osim(skeleton: Skeleton) -> str:
 
     # the pelvis: free flyer -> 3 rotations + 3 translations from ground
     e = np.eye(3)
-    pelvis_coords = [_coordinate(f"pelvis_{n}", -np.pi, np.pi, 0.0, False) for n in ("rz", "ry", "rx")]
+    pelvis_coords = [_coordinate(f"pelvis_{n}", -np.pi, np.pi, 0.0, False) for n in PELVIS_ROTATIONS]
     pelvis_coords += [_coordinate(f"pelvis_t{a}", -10.0, 10.0, float(q0[i]), False) for i, a in enumerate("xyz")]
     joints = [_custom_joint(
         "pelvis", "/ground", segment_of[1], np.zeros(3), pelvis_coords,
-        [(e[2], "pelvis_rz"), (e[1], "pelvis_ry"), (e[0], "pelvis_rx")],
+        [(e[2], "pelvis_rotation"), (e[1], "pelvis_tilt"), (e[0], "pelvis_list")],
         [(e[0], "pelvis_tx"), (e[1], "pelvis_ty"), (e[2], "pelvis_tz")], orientation=GROUND_ORIENTATION,
     )]
 
@@ -200,22 +202,18 @@ def osim_coordinates(skeleton: Skeleton, q: np.ndarray) -> dict[str, np.ndarray]
     """OpenSim coordinate values (rad, m) of Pinocchio configurations ``q`` (T, nq).
 
     Joint-group coordinates are the revolute angles themselves; the pelvis rotation is the
-    body-fixed z-y-x decomposition of the free-flyer quaternion.
+    body-fixed z-y-x decomposition of the free-flyer quaternion (``pelvis_rotation``, ``pelvis_tilt``,
+    ``pelvis_list``, OpenSim's names), the same coordinates as ``posture process``'s coordinates.mot.
     """
     q = np.atleast_2d(np.asarray(q, float))
     model = skeleton.model
     out: dict[str, np.ndarray] = {}
     for j in range(2, model.njoints):
         out[model.names[j]] = q[:, model.joints[j].idx_q]
-    rz, ry, rx = [], [], []
-    for row in q:
-        R = pin.Quaternion(row[6], row[3], row[4], row[5]).toRotationMatrix()
-        # R = Rz(a) Ry(b) Rx(c)
-        b = np.arcsin(-np.clip(R[2, 0], -1, 1))
-        a = np.arctan2(R[1, 0], R[0, 0])
-        c = np.arctan2(R[2, 1], R[2, 2])
-        rz.append(a), ry.append(b), rx.append(c)
-    out["pelvis_rz"], out["pelvis_ry"], out["pelvis_rx"] = np.array(rz), np.array(ry), np.array(rx)
+    # R = Rz(rotation) Ry(tilt) Rx(list): Pinocchio's roll-pitch-yaw
+    rpy = np.array([pin.rpy.matrixToRpy(pin.Quaternion(row[6], row[3], row[4], row[5]).normalized().toRotationMatrix())
+                    for row in q]).reshape(len(q), 3)
+    out["pelvis_list"], out["pelvis_tilt"], out["pelvis_rotation"] = rpy[:, 0], rpy[:, 1], rpy[:, 2]
     for i, a in enumerate("xyz"):
         out[f"pelvis_t{a}"] = q[:, i]
     return out
