@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from skeletons.anthropometry import SEGMENTS, segment_table
+from skeletons.anthropometry import SEGMENTS, segment_kind, segment_table
 from skeletons.build import SCALE_RANGE, build_from_tables, build_skeleton
 from skeletons.landmarks import read_landmarks
 from skeletons.errors import FitError, SkeletonError
@@ -43,13 +43,9 @@ SCHEMA = 1
 MAX_NFEV = 12
 
 
-def _kind(segment: str) -> str:
-    return segment[:-2] if segment[-2:] in ("_l", "_r") else segment
-
-
 def _scale_dict(factors: np.ndarray) -> dict[str, float]:
     by_kind = dict(zip(SCALE_KINDS, (float(f) for f in factors)))
-    return {seg: by_kind[_kind(seg)] for seg in SEGMENTS}
+    return {seg: by_kind[segment_kind(seg)] for seg in SEGMENTS}
 
 
 def _static_frames(capture: Capture, n: int) -> np.ndarray:
@@ -124,7 +120,7 @@ def _fit_scale(skeleton: Skeleton, known: list[str], target: np.ndarray) -> np.n
     seen = set()
     for label in known:
         support = set(model.supports[int(model.frames[skeleton.marker_frames[label]].parentJoint)])
-        seen |= {_kind(seg) for seg, jid in seg_joint.items() if jid in support}
+        seen |= {segment_kind(seg) for seg, jid in seg_joint.items() if jid in support}
     free = np.array([k in seen for k in SCALE_KINDS])
     state = {"q": None, "held": None}
 

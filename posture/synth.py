@@ -35,6 +35,7 @@ import numpy as np
 import pandas as pd
 import pinocchio as pin
 
+from skeletons.anthropometry import segment_kind
 from skeletons.build import build_skeleton
 from skeletons.datafiles import data_path
 from skeletons.markers import registry
@@ -192,7 +193,7 @@ def markers_of_motion(sk: Skeleton, q: np.ndarray, *, rng: np.random.Generator,
         if joint is None:  # the pelvis moves with the free flyer: no joint angle to follow
             continue
         qi = sk.joints[joint][0]
-        kind = seg[:-2] if seg[-2:] in ("_l", "_r") else seg
+        kind = segment_kind(seg)
         g = rng.normal(size=3)
         g *= STA_GAIN_M_PER_RAD.get(kind, 0.01) / np.linalg.norm(g)
         pos[:, j] += (q[:, qi] - q[0, qi])[:, None] * g

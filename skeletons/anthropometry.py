@@ -65,8 +65,8 @@ _TRUNK = ("pelvis", "lumbar", "thorax")
 _SHAN_BOHN_ROW = {"pelvis": "pelvis", "lumbar": "abdomen", "thorax": "thorax", "head": "head"}
 
 
-def _kind(segment: str) -> str:
-    """``thigh_l`` -> ``thigh``."""
+def segment_kind(segment: str) -> str:
+    """``thigh_l`` -> ``thigh``; an unsided segment (``pelvis``) -> itself."""
     return segment[:-2] if segment[-2:] in ("_l", "_r") else segment
 
 
@@ -119,7 +119,7 @@ def segment_table(subject: Subject) -> pd.DataFrame:
     """
     rows = _deleva_rows(subject.sex)
     h = subject.stature_m
-    kinds = [_kind(s) for s in SEGMENTS]
+    kinds = [segment_kind(s) for s in SEGMENTS]
     ref = rows.loc[[_DELEVA_ROW[k] for k in kinds]]
     length = pd.Series(ref["length_over_stature"].to_numpy() * h, index=SEGMENTS)
     mass = pd.Series(ref["mass_frac"].to_numpy() * subject.mass_kg, index=SEGMENTS)

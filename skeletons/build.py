@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 import pinocchio as pin
 
-from .anthropometry import SEGMENTS, segment_table
+from .anthropometry import SEGMENTS, segment_kind, segment_table
 from .landmarks import SIDES, expand_side as _expand, read_landmarks
 from .errors import SkeletonError
 from .skeleton import Skeleton
@@ -88,17 +88,13 @@ _ANKLE_HEIGHT_H = 0.039
 _SEATED_HIP_HEIGHT_H = 0.30
 
 
-def _kind(segment: str) -> str:
-    return segment[:-2] if segment[-2:] in ("_l", "_r") else segment
-
-
 def _mirror_axis(axis: Sequence[float], side: str | None) -> np.ndarray:
     a = np.asarray(axis, float)
     return a * np.array([-1.0, 1.0, -1.0]) if side == "r" else a
 
 
 def _axis(segment: str) -> np.ndarray:
-    return np.asarray(_AXIS.get(_kind(segment), _LIMB_AXIS), float)
+    return np.asarray(_AXIS.get(segment_kind(segment), _LIMB_AXIS), float)
 
 
 def _segment_point(segment: str, along: float, offset_h: Sequence[float], lengths: Mapping[str, float],
@@ -135,7 +131,7 @@ def _kinematic_lengths(table: pd.DataFrame, l5s1_h: float, h: float) -> dict[str
 
 def _com(segment: str, rows: Mapping[str, Mapping[str, float]], l5s1_h: float, h: float) -> np.ndarray:
     """COM in the segment frame, unscaled (de Leva distance from the proximal end)."""
-    kind, com = _kind(segment), float(rows[segment]["com_m"])
+    kind, com = segment_kind(segment), float(rows[segment]["com_m"])
     if kind == "lumbar":  # de Leva middle trunk COM is measured up from the omphalion
         return np.array([0.0, 0.0, rows["pelvis"]["length_m"] + com - l5s1_h * h])
     if kind == "foot":  # measured from the heel
@@ -147,7 +143,7 @@ def _com(segment: str, rows: Mapping[str, Mapping[str, float]], l5s1_h: float, h
 def _inertia(segment: str, rows: Mapping[str, Mapping[str, float]], l5s1_h: float, h: float, f: float) -> pin.Inertia:
     row = rows[segment]
     rg = f * np.array([row["rg_sagittal_m"], row["rg_transverse_m"], row["rg_longitudinal_m"]])
-    if _kind(segment) == "foot":
+    if segment_kind(segment) == "foot":
         rg = rg[[2, 1, 0]]
     mass = float(row["mass_kg"])
     return pin.Inertia(mass, f * _com(segment, rows, l5s1_h, h), np.diag(mass * rg**2))

@@ -17,6 +17,7 @@ import pandas as pd
 
 from .datafiles import data_path
 from .errors import PostureError
+from .landmarks import expand_side
 
 __all__ = [
     "MARKERSETS", "Marker", "registry", "markers", "canonical_name", "match_markerset",
@@ -72,10 +73,6 @@ def model_output_labels(labels: Iterable[str]) -> list[str]:
             or (_PIG_VIRTUAL.match(strip_prefix(l)) and strip_prefix(l)[:3] in quartets)]
 
 
-def _expand(pattern: str, side: str) -> str:
-    return pattern.replace("{S}", side.upper()).replace("{s}", side.lower())
-
-
 def _cells(value: object) -> list[str]:
     return [] if pd.isna(value) or not str(value).strip() else [a.strip() for a in str(value).split("|") if a.strip()]
 
@@ -95,9 +92,9 @@ def _load_registry(path: str) -> tuple[Marker, ...]:
         sides = ("l", "r") if row.side == "lr" else ("none",)
         for side in sides:
             letter = side if side != "none" else ""
-            aliases = MappingProxyType({s: tuple(_expand(a, letter) for a in _cells(getattr(row, s)))
+            aliases = MappingProxyType({s: tuple(expand_side(a, letter) for a in _cells(getattr(row, s)))
                                         for s in MARKERSETS})
-            out.append(Marker(_expand(row.name, letter), row.segment, side, row.kind,
+            out.append(Marker(expand_side(row.name, letter), row.segment, side, row.kind,
                               str(row.description), aliases))
     return tuple(out)
 
