@@ -253,11 +253,11 @@ def synth_trial(subject: Subject, package: Package, out_dir: str | Path, *, seed
     q, motion = driving_motion(pred, duration_s=duration_s, rate_hz=rate_hz, rng=rng)
     labels, pos, marker_effects = markers_of_motion(sk, q, rng=rng)
     name = subject.name
-    trial_c3d = _write_capture(out_dir / f"{name}.c3d", labels, pos, rate_hz)
+    _write_capture(out_dir / f"{name}.c3d", labels, pos, rate_hz)
     _write_capture(out_dir / f"{name}.trc", labels, pos, rate_hz)
     static_q = np.repeat(pred.q[None, :], int(rate_hz), axis=0)
     s_labels, s_pos, _ = markers_of_motion(sk, static_q, rng=rng, occlude=False)
-    static = _write_capture(out_dir / f"{name}_static.trc", s_labels, s_pos, rate_hz)
+    _write_capture(out_dir / f"{name}_static.trc", s_labels, s_pos, rate_hz)
     time_s = np.arange(len(q)) / rate_hz
     truth = joint_angles(sk, Motion(time_s=time_s, q=q, marker_labels=(), residuals_m=np.zeros((len(q), 0))))
     write_csv(out_dir / f"{name}_angles.csv", truth)
@@ -272,9 +272,14 @@ def synth_trial(subject: Subject, package: Package, out_dir: str | Path, *, seed
                        "angles_deg": dict(pred.angles_deg)},
         "motion": motion, **marker_effects,
     })
-    rel = out_dir.name
-    return {"capture": f"{rel}/{trial_c3d.name}", "subject": name, "stature_m": subject.stature_m,
-            "mass_kg": subject.mass_kg, "sex": subject.sex, "static": f"{rel}/{static.name}",
+    return _manifest_row(subject, out_dir, package)
+
+
+def _manifest_row(subject: Subject, folder: Path, package: Package) -> dict:
+    """The manifest row of the trial ``synth_trial`` writes in ``folder`` (paths relative to its parent)."""
+    rel, name = folder.name, subject.name
+    return {"capture": f"{rel}/{name}.c3d", "subject": name, "stature_m": subject.stature_m,
+            "mass_kg": subject.mass_kg, "sex": subject.sex, "static": f"{rel}/{name}_static.trc",
             "task": driving_task(package)}
 
 
@@ -292,9 +297,7 @@ def synth_cohort(n: int, package: Package, out_dir: str | Path, *, seed: int = 0
         subject = Subject(p.stature_m, p.mass_kg, p.sex, name=p.name)
         folder = out_dir / p.name
         if (folder / f"{p.name}_effects.json").is_file() and (folder / f"{p.name}.c3d").is_file():
-            rows.append({"capture": f"{p.name}/{p.name}.c3d", "subject": p.name, "stature_m": p.stature_m,
-                         "mass_kg": p.mass_kg, "sex": p.sex, "static": f"{p.name}/{p.name}_static.trc",
-                         "task": driving_task(package)})
+            rows.append(_manifest_row(subject, folder, package))
         else:
             rows.append(synth_trial(subject, package, folder, seed=seed * 1000 + k, duration_s=duration_s,
                                     rate_hz=rate_hz))

@@ -70,18 +70,23 @@ def run_case(effect: str | None, seed: int, *, size: float | None = None,
         table = table.drop(columns=["phase_deg"])
     case = vibration_case(check_measurement(table, where=f"selftest seed {seed}"))
     d = diagnose(case.problem, n_boot=n_boot, seed=seed)
-    named = [f for f in d.ranking if f.effect not in (BASE, DISCREPANCY)]
-    leader = named[0]
     snr = effect_snr(truth, freq_hz=freq, accel_rms_ms2=accel_rms_ms2, outputs=outputs,
                      sigma=NOISE / np.sqrt(REPEATS)) if effect else 0.0
     true_output = _true_output(truth, freq, outputs, accel_rms_ms2)
+    return _score(d, effect, seed, truth.size, snr,
+                  where_hit=true_output is not None and true_output in [w["output"] for w in d.where[:3]])
+
+
+def _score(d, effect: str | None, seed: int, size: float, snr: float, *, where_hit: bool) -> dict[str, Any]:
+    """One self-test case scored: the best candidate effect (not the refit nor the discrepancy) and the verdict."""
+    leader = next(f for f in d.ranking if f.effect not in (BASE, DISCREPANCY))
     return {
-        "seed": seed, "injected": effect or "none", "size": truth.size, "snr": snr,
+        "seed": seed, "injected": effect or "none", "size": size, "snr": snr,
         "ranked_first": bool(effect is not None and leader.effect == effect), "leader": leader.effect,
         "named": bool(effect is not None and d.verdict["effect"] == effect),
         "verdict_effect": d.verdict["effect"] or "none", "identifiable": bool(d.verdict["identifiable"]),
         "next_measurement": d.verdict["next_measurement"] or "",
-        "where_hit": bool(true_output is not None and true_output in [w["output"] for w in d.where[:3]]), "closure": leader.closure,
+        "where_hit": bool(where_hit), "closure": leader.closure,
         "false_alarm": bool(effect is None and d.verdict["effect"] is not None),
     }
 
@@ -106,19 +111,9 @@ def run_kinematics_case(effect: str | None, seed: int, *, size: float | None = N
     capture, skeleton, moved = sk_truth.simulate_trial(subject, truth, rng, noise_sd_m=noise_sd_m)
     case = kinematics_case(capture, skeleton, n_frames=n_frames)
     d = diagnose_kinematics(case, n_boot=n_boot, seed=seed)
-    named = [f for f in d.ranking if f.effect not in (BASE, DISCREPANCY)]
-    leader = named[0]
     true_segments = truth.true_segments(skeleton)
-    return {
-        "seed": seed, "injected": effect or "none", "size": truth.size,
-        "snr": float(np.sqrt(np.mean(moved ** 2)) / noise_sd_m),
-        "ranked_first": bool(effect is not None and leader.effect == effect), "leader": leader.effect,
-        "named": bool(effect is not None and d.verdict["effect"] == effect),
-        "verdict_effect": d.verdict["effect"] or "none", "identifiable": bool(d.verdict["identifiable"]),
-        "next_measurement": d.verdict["next_measurement"] or "",
-        "where_hit": bool(true_segments & {w["segment"] for w in d.where[:3]}), "closure": leader.closure,
-        "false_alarm": bool(effect is None and d.verdict["effect"] is not None),
-    }
+    return _score(d, effect, seed, truth.size, float(np.sqrt(np.mean(moved ** 2)) / noise_sd_m),
+                  where_hit=bool(true_segments & {w["segment"] for w in d.where[:3]}))
 
 
 def run_selftest(*, seed: int = 0, n: int = 1, effects: tuple[str, ...] | None = None,
