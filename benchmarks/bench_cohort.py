@@ -18,8 +18,7 @@ class Cohort:
     table: pd.DataFrame
 
     def first_trial(self) -> tuple[Subject, Path]:
-        r = self.table.iloc[0]
-        return Subject(float(r.stature_m), float(r.mass_kg), r.sex, name=r.subject), self.folder / r.capture
+        return self.trials()[0]
 
     def trials(self) -> list[tuple[Subject, Path]]:
         return [(Subject(float(r.stature_m), float(r.mass_kg), r.sex, name=r.subject), self.folder / r.capture)

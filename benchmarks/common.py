@@ -13,15 +13,11 @@ DATA = ROOT / "data"
 
 def best_of(fn: Callable[[], object], repeat: int = 3) -> float:
     """Shortest wall time of ``repeat`` calls, s."""
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return float(min(times))
+    return float(latencies(fn, repeat).min())
 
 
 def latencies(fn: Callable[[], object], n: int) -> np.ndarray:
+    """(n,) wall time of each of ``n`` calls, s."""
     out = np.empty(n)
     for i in range(n):
         t = time.perf_counter()

@@ -25,7 +25,7 @@ RESULT_FILES: dict[str, str] = {
     "coordinates.mot": "joint coordinates (OpenSim)",
     "q.npy": "the fitted posture of the manikin",
     "markers.npz": "measured markers",
-    "comfort.csv": "comfort verdict colours",
+    "comfort.csv": "the trial's seated comfort verdicts (the viewer recomputes them per frame)",
 }
 
 
@@ -48,7 +48,6 @@ class TrialResults:
     torques: pd.DataFrame | None = None
     contacts: pd.DataFrame | None = None
     residuals: pd.DataFrame | None = None
-    comfort: pd.DataFrame | None = None
     q: np.ndarray | None = None
     markers: MarkerTrack | None = None
     missing: tuple[str, ...] = ()
@@ -135,7 +134,6 @@ _READERS: dict[str, tuple[str, Callable[[Path], Any]]] = {
     "torques.csv": ("torques", _read_csv),
     "contacts.csv": ("contacts", _read_csv),
     "residuals.csv": ("residuals", _read_csv),
-    "comfort.csv": ("comfort", _read_csv),
     "q.npy": ("q", _read_q),
     "markers.npz": ("markers", _read_markers),
 }
