@@ -240,11 +240,11 @@ class Session:
             if trial.contacts is not None and frame < len(trial.contacts):
                 forces, points = sc.contact_forces(trial.contacts, frame)
                 if len(points) < len(forces):  # no application points in the table: the skeleton's
-                    points = {**sc.contact_points(self.manikin.skeleton, q, self.manikin.data), **points}
+                    points = {**self.manikin.placed(sc.contact_frames(self.manikin.skeleton)), **points}
                 self.contacts.update(points, forces)
 
     def _show_markers(self, trial: TrialResults, q: np.ndarray, frame: int) -> None:
-        model_pos = self.manikin.skeleton.marker_positions(q, self.manikin.data)
+        model_pos = self.manikin.placed(self.manikin.skeleton.marker_frames)  # posed just before (show_frame)
         if trial.markers is None or frame >= trial.markers.positions_m.shape[0]:
             labels, measured = list(model_pos), np.full((len(model_pos), 3), np.nan)
         else:

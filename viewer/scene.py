@@ -145,8 +145,13 @@ class Manikin:
         if q.shape != (self.model.nq,):
             raise ViewerError(f"manikin: q has shape {q.shape}; the skeleton needs ({self.model.nq},). "
                               "The results were fitted with another skeleton; re-run 'posture process'.")
-        pin.forwardKinematics(self.model, self.data, q)
+        # frames too: the markers and contact points of this posture are then read, not recomputed
+        pin.framesForwardKinematics(self.model, self.data, q)
         return {s: self.data.oMi[f.joint_id] * f.placement for s, f in self.frames.items()}
+
+    def placed(self, frames: Mapping[str, int]) -> dict[str, np.ndarray]:
+        """World positions (m) of named model frames in the posture last computed (``world_poses``)."""
+        return {name: self.data.oMf[fid].translation.copy() for name, fid in frames.items()}
 
     def pose(self, q: np.ndarray) -> dict[str, pin.SE3]:
         """Move every segment node to its pose for q (plus any vibration offsets)."""
@@ -371,10 +376,9 @@ def segment_frames(skeleton: Any) -> dict[str, SegmentFrame]:
 CONTACT_FRAMES = {"seat_l": "hip_l", "seat_r": "hip_r", "foot_l": "heel_l", "foot_r": "heel_r", "backrest": "l5s1"}
 
 
-def contact_points(skeleton: Any, q: np.ndarray, data: Any = None) -> dict[str, np.ndarray]:
-    """World point (m) of every contact of ``CONTACT_FRAMES`` the skeleton has a frame for."""
-    frames = {c: skeleton.joint_centre_frames[f] for c, f in CONTACT_FRAMES.items() if f in skeleton.joint_centre_frames}
-    return skeleton.frame_positions(q, frames, data)
+def contact_frames(skeleton: Any) -> dict[str, int]:
+    """Frame id of every contact of ``CONTACT_FRAMES`` the skeleton has a frame for."""
+    return {c: skeleton.joint_centre_frames[f] for c, f in CONTACT_FRAMES.items() if f in skeleton.joint_centre_frames}
 
 
 def vibration_offsets(z_m: Mapping[str, float], mass_map: Mapping[str, Mapping[str, float]]) -> dict[str, np.ndarray]:
