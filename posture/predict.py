@@ -340,7 +340,7 @@ def write_prediction(prediction: Prediction, out_dir: str | os.PathLike) -> dict
     """
     from .atomic import atomic_path, write_csv, write_json
     from .mot import write_mot
-    from .process import SCHEMA, coordinates_table
+    from .process import coordinates_table
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -360,6 +360,16 @@ def write_prediction(prediction: Prediction, out_dir: str | os.PathLike) -> dict
     with atomic_path(out / "markers.npz") as tmp, open(tmp, "wb") as f:
         np.savez_compressed(f, labels=np.array(list(markers)), positions_m=np.array(list(markers.values()))[None],
                             rate_hz=np.float64(1.0))
+    summary = prediction_summary(prediction)
+    write_json(out / "summary.json", summary)
+    return summary
+
+
+def prediction_summary(prediction: Prediction) -> dict:
+    """The summary.json of a predicted posture (docs/results.md keys plus ``prediction``)."""
+    from .process import SCHEMA
+
+    sk, p = prediction.skeleton, prediction
     subject = sk.subject
     summary = {
         "schema": SCHEMA, "trial": f"predicted_{p.package.name}",
@@ -380,7 +390,6 @@ def write_prediction(prediction: Prediction, out_dir: str | os.PathLike) -> dict
         "files": ["angles.csv", "torques.csv", "contacts.csv", "comfort.csv", "coordinates.mot", "q.npy",
                   "markers.npz", "summary.json"],
     }
-    write_json(out / "summary.json", summary)
     return summary
 
 

@@ -48,22 +48,17 @@ def _report(summary: dict, table: list[dict]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    import tempfile
 
     from skeletons.types import Subject
 
     from ..atomic import json_safe
     from ..package import load_package
-    from ..predict import predict_posture, write_prediction
+    from ..predict import predict_posture, prediction_summary, write_prediction
 
     subject = Subject(args.stature, args.mass, args.sex, name=args.name)
     package = load_package(args.package)
     prediction = predict_posture(subject, package, source=args.comfort_source)
-    if args.out is not None:
-        summary = write_prediction(prediction, args.out)
-    else:
-        with tempfile.TemporaryDirectory() as tmp:
-            summary = write_prediction(prediction, tmp)
+    summary = write_prediction(prediction, args.out) if args.out is not None else prediction_summary(prediction)
     if args.json:
         print(json.dumps(json_safe(summary), indent=2, default=float))
     else:
