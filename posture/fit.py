@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -67,6 +67,8 @@ RETRY_MARGIN_M = 0.01
 TOLERANCE_M = 1e-3
 #: iterations of a frame solved without a warm start (the first frame, settling held coordinates)
 INITIAL_ITERATIONS = 200
+#: a frame that did not converge is solved again with this many times the iterations (``_polish``)
+POLISH_FACTOR = 4
 #: frames sampled over the whole trial to register the markers on the motion itself
 MOTION_SAMPLE_FRAMES = 100
 #: fewer well-fitted frames than this: no registration on the motion
@@ -267,8 +269,9 @@ def _prior(in_null: np.ndarray, prior_weight: float) -> np.ndarray:
 
 def fit_frames(skeleton: Skeleton, ms: MarkerSet, X: np.ndarray, *, robust: str | None = None,
                prior_weight: float = PRIOR_WEIGHT, max_iter: int = 10, held: np.ndarray | None = None,
-               q_start: np.ndarray | None = None):
-    """Fit (T, M, 3) targets with the markers ``ms``.
+               q_start: np.ndarray | None = None, polish: bool = True):
+    """Fit (T, M, 3) targets with the markers ``ms``; ``polish`` solves the frames that did not converge
+    again (``_polish``).
 
     Returns q (T, nq), residuals (T, M) m, converged (T,), and ``held_coordinates``' result.
     """
@@ -293,16 +296,36 @@ def fit_frames(skeleton: Skeleton, ms: MarkerSet, X: np.ndarray, *, robust: str 
     temporal = np.where(in_null, 0.0, TEMPORAL_WEIGHT**2)
     temporal[:6] = 0.0
     Q, R, conv, _ = solver.sequence(q, X, present, enough, temporal)
+    if polish:
+        _polish(skeleton, ms, prior, robust, max_iter, Q, R, conv, X, present, enough)
     return Q, R, conv, held
+
+
+def _polish(skeleton: Skeleton, ms: MarkerSet, prior: np.ndarray, robust: str | None, max_iter: int,
+            Q: np.ndarray, R: np.ndarray, conv: np.ndarray, X: np.ndarray, present: np.ndarray,
+            enough: np.ndarray) -> None:
+    """Solve the frames that did not converge again, from where they stopped, with POLISH_FACTOR times
+    the iterations (in place): a fast arm swing that the warm start left far behind costs those frames
+    more, not every frame. A frame keeps its first solution unless the second fits better."""
+    bad = np.flatnonzero(enough & ~conv)
+    if not bad.size:
+        return
+    polisher = _Solver(skeleton, ms, prior, robust, max_iter * POLISH_FACTOR)
+    Qb, Rb, cb = polisher.each(Q[bad], X[bad], present[bad])
+    before = np.nansum(R[bad] ** 2, axis=1)
+    better = np.nansum(Rb**2, axis=1) <= before
+    keep = bad[better]
+    Q[keep], R[keep], conv[keep] = Qb[better], Rb[better], cb[better]
 
 
 def segment_joints(skeleton: Skeleton) -> dict[str, int]:
     model = skeleton.model
-    return {seg: int(model.frames[model.getFrameId(seg)].parentJoint) for seg in SEGMENTS}
+    return {seg: int(model.frames[model.getFrameId(seg)].parentJoint) for seg in skeleton.segment_names}
 
 
-def registry_segments(labels) -> dict[str, str]:
-    """Segment of each label per the marker registry (``thigh_l``...), where it says."""
+def registry_segments(labels, segments: Sequence[str] = SEGMENTS) -> dict[str, str]:
+    """Segment of each label per the marker registry (``thigh_l``...), where it says and ``segments`` has it
+    (a scapula marker has none on a skeleton without the girdle: it is registered where it moves with)."""
     from skeletons import markers as registry
 
     by_name = {m.name: m for m in registry.registry()}
@@ -312,7 +335,7 @@ def registry_segments(labels) -> dict[str, str]:
         m = by_name.get(name) if name else None
         if m is not None:
             seg = m.segment if m.side == "none" else f"{m.segment}_{m.side}"
-            if seg in SEGMENTS:
+            if seg in segments:
                 out[label] = seg
     return out
 
@@ -320,11 +343,11 @@ def registry_segments(labels) -> dict[str, str]:
 def _bones(skeleton: Skeleton) -> list[np.ndarray]:
     """Per segment, (K, 3) points in its joint frame: the origin and its joint-centre frames."""
     model, seg_joint = skeleton.model, segment_joints(skeleton)
-    pts: dict[int, list[np.ndarray]] = {seg_joint[s]: [np.zeros(3)] for s in SEGMENTS}
+    pts: dict[int, list[np.ndarray]] = {seg_joint[s]: [np.zeros(3)] for s in skeleton.segment_names}
     for fid in skeleton.joint_centre_frames.values():
         frame = model.frames[fid]
         pts.setdefault(int(frame.parentJoint), [np.zeros(3)]).append(np.array(frame.placement.translation))
-    return [np.array(pts[seg_joint[s]]) for s in SEGMENTS]
+    return [np.array(pts[seg_joint[s]]) for s in skeleton.segment_names]
 
 
 def _axis_distance(bones: list[np.ndarray], local: np.ndarray) -> np.ndarray:
@@ -344,9 +367,9 @@ def register_markers(skeleton: Skeleton, q: np.ndarray, X: np.ndarray, labels, s
     q (F, nq), X (F, E, 3). Returns ``{label: (segment, (3,) offset m, std m)}`` for every
     marker that stays within ``REGISTRATION_MAX_STD_M`` of one position on its segment.
     """
-    seg_joint = segment_joints(skeleton)
+    seg_joint, names = segment_joints(skeleton), skeleton.segment_names
     Rb, tb = kernel.body_poses(kernel.tree_of(skeleton.model), q)
-    body = np.array([seg_joint[seg] - 1 for seg in SEGMENTS])
+    body = np.array([seg_joint[seg] - 1 for seg in names])
     R, t = Rb[:, body], tb[:, body]  # (F, S, 3, 3), (F, S, 3): every segment's frame
     labels = list(labels)
     valid = (~np.isnan(X).any(axis=2)).sum(axis=0) >= 3
@@ -354,7 +377,7 @@ def register_markers(skeleton: Skeleton, q: np.ndarray, X: np.ndarray, labels, s
     # markers of known segment, all at once: local = R^T (x - t) on their own segment
     known = [e for e, l in enumerate(labels) if valid[e] and l in segments]
     if known:
-        s_idx = np.array([SEGMENTS.index(segments[labels[e]]) for e in known])
+        s_idx = np.array([names.index(segments[labels[e]]) for e in known])
         local = np.einsum("feji,fej->fei", R[:, s_idx], X[:, known] - t[:, s_idx])  # NaN where missing
         n = np.isfinite(local[..., 0]).sum(axis=0)  # (E,) frames with the marker
         mean = np.nansum(local, axis=0) / n[:, None]
@@ -364,7 +387,7 @@ def register_markers(skeleton: Skeleton, q: np.ndarray, X: np.ndarray, labels, s
         centre = 0.5 * (np.take_along_axis(ordered, mid[0], axis=0) + np.take_along_axis(ordered, mid[1], axis=0))[0]
         for k, e in enumerate(known):
             if std[k] <= REGISTRATION_MAX_STD_M:
-                out[labels[e]] = (SEGMENTS[s_idx[k]], centre[k], float(std[k]))
+                out[labels[e]] = (names[s_idx[k]], centre[k], float(std[k]))
     bones = None
     for e, label in enumerate(labels):  # the segment it moves with, the nearest bone breaking ties (static trials)
         if not valid[e] or label in segments:
@@ -376,7 +399,7 @@ def register_markers(skeleton: Skeleton, q: np.ndarray, X: np.ndarray, labels, s
         distance = _axis_distance(bones, np.median(local, axis=0))
         s = int(np.argmin(stds + AXIS_DISTANCE_WEIGHT * distance))
         if distance[s] <= REGISTRATION_MAX_DISTANCE_M and stds[s] <= REGISTRATION_MAX_STD_M:  # else: not on the body
-            out[label] = (SEGMENTS[s], np.median(local[:, s], axis=0), float(stds[s]))
+            out[label] = (names[s], np.median(local[:, s], axis=0), float(stds[s]))
     return out
 
 
@@ -439,7 +462,7 @@ def fit(capture: Capture, skeleton: Skeleton, *, robust: bool | str = False, pri
     if extra:
         frames = _registration_frames(Xk)
         qr, _, _, _ = fit_frames(skeleton, ms, Xk[frames], robust=loss, prior_weight=prior_weight, max_iter=30)
-        reg = register_markers(skeleton, qr, X_all[frames][:, [idx[l] for l in extra]], extra, registry_segments(extra))
+        reg = register_markers(skeleton, qr, X_all[frames][:, [idx[l] for l in extra]], extra, registry_segments(extra, skeleton.segment_names))
         seg_joint = segment_joints(skeleton)
         for label, (seg, off, std) in reg.items():
             placements[label] = (seg_joint[seg], off)
@@ -450,7 +473,10 @@ def fit(capture: Capture, skeleton: Skeleton, *, robust: bool | str = False, pri
         ms = marker_set(skeleton, placements)
     labels = ms.labels
     X = X_all[:, [idx[l] for l in labels]]
-    Q, R, conv, held = fit_frames(skeleton, ms, X, robust=loss, prior_weight=prior_weight, max_iter=max_iter)
+    # the registration below samples this pass's converged frames: a polished frame may have converged
+    # on a poor posture, so only the final pass is polished
+    Q, R, conv, held = fit_frames(skeleton, ms, X, robust=loss, prior_weight=prior_weight, max_iter=max_iter,
+                                  polish=not register)
     if register:
         placements, reg_notes = _register_on_motion(skeleton, placements, Q, R, conv, X, held, loss, prior_weight,
                                                     _file_labels(capture))
@@ -464,7 +490,8 @@ def fit(capture: Capture, skeleton: Skeleton, *, robust: bool | str = False, pri
         notes.append(f"held near the neutral posture (markers cannot determine them): {', '.join(held_joints)}")
     seg_of_joint = {j: seg for seg, j in segment_joints(skeleton).items()}
     offsets = {l: (seg_of_joint[j], off) for l, (j, off) in placements.items()}
-    warnings = large_error_warnings(skeleton, labels, Q, R, conv, X, capture.time_s)
+    warnings = large_error_warnings(skeleton, labels, Q, R, conv, X, capture.time_s,
+                                    segments={l: seg for l, (seg, _) in offsets.items()})
     return Motion(time_s=capture.time_s, q=Q, marker_labels=labels, residuals_m=R, held_joints=held_joints,
                   converged=conv, notes=tuple(notes), marker_offsets=offsets, warnings=warnings)
 

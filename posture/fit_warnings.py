@@ -22,6 +22,10 @@ MERGE_GAP = 3
 MAX_GROUPS = 6
 #: a marker moving more than this between two consecutive frames has jumped (a swap or a mislabel), m
 JUMP_M = 0.05
+#: segments whose pose the others hang from: fewer than ANCHOR_MARKERS of their own markers in a bad
+#: frame is named as a cause (the racing propulsion capture's sternum marker is missing in 97 % of frames)
+ANCHORED_SEGMENTS = ("thorax",)
+ANCHOR_MARKERS = 2
 #: a coordinate within this of its range limit is at the limit, rad
 AT_LIMIT_RAD = 1e-6
 
@@ -48,7 +52,20 @@ def _at_limits(skeleton: Skeleton, q: np.ndarray) -> list[str]:
     return out
 
 
-def _causes(skeleton: Skeleton, labels, Q, R, conv, X, a: int, b: int, offenders: list[str]) -> list[str]:
+def _unanchored(labels, segments, R_peak: np.ndarray) -> list[str]:
+    """Trunk segments with fewer than ANCHOR_MARKERS markers of their own present at a frame."""
+    out = []
+    for seg in ANCHORED_SEGMENTS:
+        own = [i for i, l in enumerate(labels) if segments.get(l) == seg]
+        here = int(np.isfinite(R_peak[own]).sum()) if own else 0
+        if here < ANCHOR_MARKERS:
+            out.append(f"the {seg} has {here} marker{'s' if here != 1 else ''} of its own in this frame "
+                       f"({len(own)} in the fit): its pose rests on the segments around it")
+    return out
+
+
+def _causes(skeleton: Skeleton, labels, Q, R, conv, X, a: int, b: int, offenders: list[str],
+            segments=None) -> list[str]:
     causes = []
     n = b - a + 1
     failed = int((~conv[a: b + 1]).sum())
@@ -68,6 +85,8 @@ def _causes(skeleton: Skeleton, labels, Q, R, conv, X, a: int, b: int, offenders
     if jumped:
         causes.append(f"the trajectory of {', '.join(jumped)} jumps by more than {JUMP_M * 100:.0f} cm between two "
                       "frames (a swapped or mislabelled marker)")
+    if segments is not None:
+        causes += _unanchored(labels, segments, R[peak])
     present = int(np.isfinite(R[peak]).sum())
     if present < 0.5 * len(labels):
         causes.append(f"only {present} of {len(labels)} markers are present")
@@ -78,11 +97,13 @@ def _causes(skeleton: Skeleton, labels, Q, R, conv, X, a: int, b: int, offenders
 
 
 def large_error_warnings(skeleton: Skeleton, labels, Q: np.ndarray, R: np.ndarray, conv: np.ndarray,
-                         X: np.ndarray, time_s: np.ndarray, *, limit_m: float = WARN_ERROR_M) -> tuple[str, ...]:
+                         X: np.ndarray, time_s: np.ndarray, *, limit_m: float = WARN_ERROR_M,
+                         segments=None) -> tuple[str, ...]:
     """One line per group of frames whose largest marker error exceeds ``limit_m``.
 
     Parameters: the fit's marker labels (M), postures Q (T, nq), residuals R (T, M) m (NaN where
-    missing), converged (T,), the measured markers X (T, M, 3) m and the frame times (T,) s.
+    missing), converged (T,), the measured markers X (T, M, 3) m and the frame times (T,) s;
+    ``segments``, label -> its segment, names a thorax with too few markers of its own.
     """
     labels = list(labels)
     worst = np.nanmax(np.nan_to_num(R, nan=0.0), axis=1) if R.size else np.zeros(len(Q))
@@ -106,7 +127,7 @@ def large_error_warnings(skeleton: Skeleton, labels, Q: np.ndarray, R: np.ndarra
         lines.append(
             f"{where} ({time_s[a]:.2f}-{time_s[b]:.2f} s, {int((worst[a: b + 1] > limit_m).sum())} frames): "
             f"marker error up to {peaks[g] * 100:.1f} cm ({peak_marker}); over {limit_m * 100:.0f} cm: {listed} "
-            f"(frames); likely: {'; '.join(_causes(skeleton, labels, Q, R, conv, X, a, b, offenders))}."
+            f"(frames); likely: {'; '.join(_causes(skeleton, labels, Q, R, conv, X, a, b, offenders, segments))}."
         )
     rest = [g for g in order[MAX_GROUPS:]]
     if rest:

@@ -263,7 +263,8 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
                   subjects_dir: str | os.PathLike | None = None, task: str | None = None,
                   reference_seat: str | os.PathLike | None = None, up_axis: str | None = None,
                   units: str | None = None, seated: str = "auto", package: str | os.PathLike | None = None,
-                  gate: str | os.PathLike | GateCriteria | None = None) -> dict[str, Any]:
+                  gate: str | os.PathLike | GateCriteria | None = None,
+                  girdle: bool | None = None) -> dict[str, Any]:
     """Process one capture and write its results folder: read, skeleton, analyse, write.
 
     Every input is checked before anything is written, and the new folder is written beside the
@@ -285,6 +286,9 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
         gets its own ``personalisation.json``.
     gate : the quality gate's limits: a ``GateCriteria`` or the path of a gate table
         (``posture.quality.GateCriteria.from_file``); default the bundled one.
+    girdle : give the arms a shoulder girdle (True: scapulae turning about the sternoclavicular joints,
+        carrying the acromion markers), never (False), or (None) when the static trial, else the
+        capture, has scapula cluster markers (``posture.scale.needs_girdle``).
     grf, cutoff_hz, wheel, comfort_source, seated, reference_seat, task, package : as ``analyse_trial``.
 
     Returns
@@ -305,7 +309,7 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
     (803, 'summary.json')
     """
     from .io import read_capture
-    from .scale import personalisation_cache, skeleton_for
+    from .scale import needs_girdle, personalisation_cache, skeleton_for
 
     t0 = time.perf_counter()
     check_out_folder(out_dir)
@@ -321,9 +325,11 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
     capture = read_capture(capture_path, up_axis=up_axis, units=units)
     static_block = _file_block(static)
     if static_block is not None:
-        cache = personalisation_cache(subject, static_block["sha256"], subjects_dir)
+        cache = personalisation_cache(subject, static_block["sha256"], subjects_dir, girdle=girdle)
         static_block["personalisation"] = "reused" if cache is not None and cache.is_file() else "fitted"
-    skeleton = skeleton_for(subject, static=static, up_axis=up_axis, cache_dir=subjects_dir)
+    if girdle is None and static is None:  # no static trial to decide from: the motion's markers decide
+        girdle = needs_girdle(capture.labels) or None
+    skeleton = skeleton_for(subject, static=static, up_axis=up_axis, cache_dir=subjects_dir, girdle=girdle)
     result = analyse_trial(capture, skeleton, grf=grf, seated=seated, reference_seat=reference_seat, task=task,
                            cutoff_hz=cutoff_hz, wheel=wheel, comfort_source=comfort_source, package=package,
                            gate=criteria)

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from skeletons.anthropometry import SEGMENTS, segment_kind, segment_table
+from skeletons.anthropometry import GIRDLE_SEGMENTS, SEGMENTS, segment_kind, segment_table
 from skeletons.build import SCALE_RANGE, build_from_tables, build_skeleton
 from skeletons.landmarks import read_landmarks
 from skeletons.errors import CaptureError, FitError, SkeletonError
@@ -57,7 +57,8 @@ def _static_frames(capture: Capture, n: int) -> np.ndarray:
     return good[np.linspace(0, len(good) - 1, min(n, len(good))).astype(int)]
 
 
-def personalise(skeleton: Skeleton, static_capture: Capture, *, fit_scale: bool = True) -> Skeleton:
+def personalise(skeleton: Skeleton, static_capture: Capture, *, fit_scale: bool = True,
+                girdle: bool | None = None) -> Skeleton:
     """A new Skeleton with segment scale factors and marker offsets fitted to a static trial.
 
     Parameters
@@ -69,6 +70,9 @@ def personalise(skeleton: Skeleton, static_capture: Capture, *, fit_scale: bool 
         motion trials.
     fit_scale : bool
         Fit segment scale factors (else only marker offsets).
+    girdle : bool or None
+        Give the skeleton the shoulder girdle (``skeletons.build.GIRDLE_GROUP``); None (default): when
+        ``skeleton`` has it or the static trial has scapula markers (``needs_girdle``).
 
     Returns
     -------
@@ -99,16 +103,38 @@ def personalise(skeleton: Skeleton, static_capture: Capture, *, fit_scale: bool 
     factors = np.ones(len(SCALE_KINDS))
     if fit_scale:
         factors = _fit_scale(skeleton, known, mean_frame)
+    labels = [l for l, ok in zip(static_capture.labels, has) if ok]
+    girdle = (skeleton.has_girdle or needs_girdle(labels)) if girdle is None else bool(girdle)
     scaled = build_skeleton(subject, scale=_scale_dict(factors))
     ms = marker_set(scaled, skeleton_placements(scaled, known))
     q, _, _, _ = fit_frames(scaled, ms, X, max_iter=30)
-    labels = [l for l, ok in zip(static_capture.labels, has) if ok]
+    if girdle:  # the static posture defines the scapulae's reference: the girdle at zero, as the thorax
+        q, scaled = _girdle_at_zero(q, scaled), build_skeleton(subject, scale=_scale_dict(factors), girdle=True)
     Xall = static_capture.positions_m[frames][:, [idx[l] for l in labels]]
-    segments = dict(registry_segments(labels))
+    segments = dict(registry_segments(labels, scaled.segment_names))
     segments.update({l: scaled.marker_segments[l] for l in labels if l in scaled.marker_segments})
     placed = register_markers(scaled, q, Xall, labels, segments)
     offsets = {label: (seg, off) for label, (seg, off, _) in placed.items()}
-    return build_skeleton(subject, scale=_scale_dict(factors), marker_offsets=offsets)
+    return build_skeleton(subject, scale=_scale_dict(factors), marker_offsets=offsets, girdle=girdle)
+
+
+def _girdle_at_zero(q: np.ndarray, skeleton: Skeleton) -> np.ndarray:
+    """(F, nq) of ``skeleton`` -> the same postures on its girdle skeleton, the girdle's coordinates at 0."""
+    girdle = build_skeleton(skeleton.subject, scale=dict(skeleton.scale), girdle=True)
+    src, dst = skeleton.model, girdle.model
+    out = np.zeros((len(q), dst.nq))
+    out[:, :7] = q[:, :7]
+    for jid in range(2, dst.njoints):
+        name = dst.names[jid]
+        if src.existJointName(name):
+            out[:, dst.joints[jid].idx_q] = q[:, src.joints[src.getJointId(name)].idx_q]
+    return out
+
+
+def needs_girdle(labels) -> bool:
+    """Whether a capture's markers sit on the scapulae (the registry's ``scapula`` clusters, e.g. Kinetics
+    Toolkit's ScapulaL1-3): then the skeleton needs the shoulder girdle to follow them."""
+    return any(seg in GIRDLE_SEGMENTS for seg in registry_segments(labels, SEGMENTS + GIRDLE_SEGMENTS).values())
 
 
 def _fit_scale(skeleton: Skeleton, known: list[str], target: np.ndarray) -> np.ndarray:
@@ -157,7 +183,7 @@ def with_markers(skeleton: Skeleton, offsets: dict[str, tuple[str, np.ndarray]])
     if not offsets:
         return skeleton
     return build_skeleton(skeleton.subject, scale=dict(skeleton.scale) or None,
-                          marker_offsets={**marker_offsets(skeleton), **offsets})
+                          marker_offsets={**marker_offsets(skeleton), **offsets}, girdle=skeleton.has_girdle)
 
 
 def save_personalisation(path: str | os.PathLike, skeleton: Skeleton) -> Path:
@@ -189,18 +215,24 @@ def load_personalisation(path: str | os.PathLike) -> Skeleton:
     return build_skeleton(subject, scale=scale, marker_offsets=offsets)
 
 
-def personalisation_cache(subject: Subject, static_sha256: str, cache_dir: str | os.PathLike | None) -> Path | None:
-    """Where ``personalise_cached`` keeps the personalisation of ``subject`` from one static trial."""
+#: the cache file's suffix per ``girdle`` choice (None, the default, keeps the names of earlier versions)
+_GIRDLE_KEY = {None: "", True: "_girdle", False: "_nogirdle"}
+
+
+def personalisation_cache(subject: Subject, static_sha256: str, cache_dir: str | os.PathLike | None, *,
+                          girdle: bool | None = None) -> Path | None:
+    """Where ``personalise_cached`` keeps the personalisation of ``subject`` from one static trial (and
+    a forced girdle choice: ``personalise``'s ``girdle``)."""
     if cache_dir is None:
         return None
     safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in subject.name)
     return Path(cache_dir) / (f"{safe}_{subject.sex}_{subject.stature_m:.3f}m_{subject.mass_kg:.1f}kg_"
-                              f"{subject.population}_{static_sha256[:16]}.json")
+                              f"{subject.population}_{static_sha256[:16]}{_GIRDLE_KEY[girdle]}.json")
 
 
 def personalise_cached(skeleton: Skeleton, static_path: str | os.PathLike, *, static_sha256: str,
-                       cache_dir: str | os.PathLike | None = None,
-                       up_axis: str | None = None) -> tuple[Skeleton, bool]:
+                       cache_dir: str | os.PathLike | None = None, up_axis: str | None = None,
+                       girdle: bool | None = None) -> tuple[Skeleton, bool]:
     """``personalise`` once per subject and static trial; later calls reuse the saved result.
 
     The personalisation of a subject (name, body and segment tables) from one static trial
@@ -210,7 +242,7 @@ def personalise_cached(skeleton: Skeleton, static_path: str | os.PathLike, *, st
     """
     from .io import read_capture
 
-    path = personalisation_cache(skeleton.subject, static_sha256, cache_dir)
+    path = personalisation_cache(skeleton.subject, static_sha256, cache_dir, girdle=girdle)
     if path is not None and path.is_file():
         try:
             cached = load_personalisation(path)
@@ -218,14 +250,14 @@ def personalise_cached(skeleton: Skeleton, static_path: str | os.PathLike, *, st
                 return cached, True
         except SkeletonError:
             pass  # unreadable (e.g. written by an older version): personalise again and replace it
-    out = personalise(skeleton, read_capture(static_path, up_axis=up_axis))
+    out = personalise(skeleton, read_capture(static_path, up_axis=up_axis), girdle=girdle)
     if path is not None:
         save_personalisation(path, out)
     return out, False
 
 
 def skeleton_for(subject: Subject, *, static: str | os.PathLike | None = None, up_axis: str | None = None,
-                 cache_dir: str | os.PathLike | None = None) -> Skeleton:
+                 cache_dir: str | os.PathLike | None = None, girdle: bool | None = None) -> Skeleton:
     """The subject's skeleton, personalised on its static trial when one is given.
 
     The one path from a subject to the skeleton a capture is fitted with: ``build_skeleton``
@@ -239,6 +271,8 @@ def skeleton_for(subject: Subject, *, static: str | os.PathLike | None = None, u
     up_axis : the static trial's up axis ('y', '+z', ...) when the reader's guess is wrong.
     cache_dir : keep the personalisation here and reuse it for the subject's other trials (one
         fit per subject and static trial, ``personalise_cached``; a batch's ``subjects/`` folder).
+    girdle : give the arms a shoulder girdle (True), never (False), or (None) when the static trial has
+        scapula markers (``needs_girdle``; without a static trial, None is no girdle).
 
     Raises
     ------
@@ -252,10 +286,11 @@ def skeleton_for(subject: Subject, *, static: str | os.PathLike | None = None, u
     >>> skeleton.model.nq
     42
     """
-    skeleton = build_skeleton(subject)
+    skeleton = build_skeleton(subject, girdle=bool(girdle))
     if static is None:
         return skeleton
     path = Path(static)
     if not path.is_file():
         raise CaptureError(f"{path}: static file not found. Check the path given as static.")
-    return personalise_cached(skeleton, path, static_sha256=file_sha256(path), cache_dir=cache_dir, up_axis=up_axis)[0]
+    return personalise_cached(skeleton, path, static_sha256=file_sha256(path), cache_dir=cache_dir, up_axis=up_axis,
+                              girdle=girdle)[0]

@@ -48,6 +48,10 @@ SEGMENTS: tuple[str, ...] = (
     "thigh_l", "thigh_r", "shank_l", "shank_r", "foot_l", "foot_r",
 )
 
+#: the shoulder girdle's massless segments, beside SEGMENTS in a skeleton built with ``girdle=True``
+#: (not rows of segment_table: their mass is in de Leva's upper trunk)
+GIRDLE_SEGMENTS: tuple[str, ...] = ("scapula_l", "scapula_r")
+
 #: table columns of segment_table
 SEGMENT_COLUMNS: tuple[str, ...] = (
     "mass_kg", "length_m", "com_m", "rg_sagittal_m", "rg_transverse_m", "rg_longitudinal_m", "source",

@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 import pinocchio as pin
 
-from .anthropometry import SEGMENTS, segment_kind, segment_table
+from .anthropometry import GIRDLE_SEGMENTS, SEGMENTS, segment_kind, segment_table
 from .landmarks import read_landmarks
 from .sides import SIDES, expand_side as _expand
 from .errors import SkeletonError
@@ -80,10 +80,24 @@ JOINT_TABLE: tuple[tuple[str, str, str, tuple[tuple[str, tuple[int, int, int], f
         ("subtalar_angle_{s}", (-1, 0, 0), -35.0, 35.0, 0.0))),
 )
 
+#: the optional shoulder girdle (``build_skeleton(..., girdle=True)``): a massless scapula body per side
+#: between the thorax and the arm, turning about the sternoclavicular joint (landmarks.csv ``sc_{s}``).
+#: Names after Seth et al. 2016's clavicle coordinates (recalled); + = elevation (about the forward
+#: axis), + = protraction (about the vertical axis, the shoulder forward) and + = forward tilt of the
+#: scapula about the lateral axis (a cluster on the scapula fixes its orientation: three degrees of
+#: freedom, or the thorax twists to follow it). Limits are recalled
+#: typical clavicle ranges, not from a measured table.
+GIRDLE_GROUP = ("girdle_{s}", "thorax", "scapula_{s}", (
+    ("clav_elev_{s}", (1, 0, 0), -20.0, 50.0, 0.0),
+    ("clav_prot_{s}", (0, 0, -1), -40.0, 40.0, 0.0),
+    ("clav_rot_{s}", (0, 1, 0), -45.0, 45.0, 0.0)))
+#: landmarks that move with the scapula when the skeleton has a girdle (the arm hangs from it)
+_ON_SCAPULA = ("shoulder_{s}", "{S}SHO")
+
 #: the joint-centre row of landmarks.csv at which each joint group sits in its parent (the
 #: thorax joint ends the lumbar body instead: it sits at the xiphoid level, de Leva's XYPH)
 _JOINT_AT = {
-    "lumbar": "l5s1", "neck": "c7", "shoulder_{s}": "shoulder_{s}", "hip_{s}": "hip_{s}",
+    "lumbar": "l5s1", "neck": "c7", "girdle_{s}": "sc_{s}", "shoulder_{s}": "shoulder_{s}", "hip_{s}": "hip_{s}",
     "elbow_{s}": "elbow_{s}", "wrist_{s}": "wrist_{s}", "knee_{s}": "knee_{s}", "ankle_{s}": "ankle_{s}",
 }
 #: the foot's proximal joint (ankle) sits this far in front of the heel, fraction of foot length
@@ -155,10 +169,23 @@ def _inertia(segment: str, rows: Mapping[str, Mapping[str, float]], l5s1_h: floa
     return pin.Inertia(mass, f * _com(segment, rows, l5s1_h, h), np.diag(mass * rg**2))
 
 
-def _joint_groups() -> list[tuple[str, str, str, tuple]]:
+def _joint_table(girdle: bool) -> tuple:
+    """JOINT_TABLE, or with the girdle before the shoulders and the arms hanging from the scapulae."""
+    if not girdle:
+        return JOINT_TABLE
+    out = []
+    for group in JOINT_TABLE:
+        if group[0] == "shoulder_{s}":
+            out += [GIRDLE_GROUP, ("shoulder_{s}", "scapula_{s}", *group[2:])]
+        else:
+            out.append(group)
+    return tuple(out)
+
+
+def _joint_groups(girdle: bool = False) -> list[tuple[str, str, str, tuple]]:
     """JOINT_TABLE with sides expanded, in tree order (parents before children)."""
     out = []
-    for name, parent, child, dofs in JOINT_TABLE:
+    for name, parent, child, dofs in _joint_table(girdle):
         for side in SIDES if "{s}" in name else (None,):
             if side is None:
                 out.append((name, parent, child, dofs, None, name))
@@ -172,6 +199,7 @@ def build_skeleton(
     *,
     scale: Mapping[str, float] | None = None,
     marker_offsets: Mapping[str, tuple[str, Sequence[float]]] | None = None,
+    girdle: bool = False,
 ) -> Skeleton:
     """Build the seated skeleton of ``subject``.
 
@@ -183,6 +211,11 @@ def build_skeleton(
     marker_offsets : mapping marker -> (segment, (3,) position in the segment frame, m), optional
         Personalised marker positions; they replace the landmark table's position of a canonical
         marker or add a marker (a cluster marker registered by ``posture.scale``).
+    girdle : bool
+        Add the shoulder girdle (``GIRDLE_GROUP``: a scapula per side turning about the
+        sternoclavicular joint, carrying the acromion and the glenohumeral joint). Also on when an
+        offset places a marker on a scapula. Off, the arms hang from the thorax (OpenSim's
+        Rajagopal and Lai-Arnold models have no girdle either).
 
     Returns
     -------
@@ -193,7 +226,8 @@ def build_skeleton(
     SkeletonError
         A scale factor outside ``SCALE_RANGE``, or an offset on an unknown segment.
     """
-    return build_from_tables(subject, segment_table(subject), read_landmarks(), scale=scale, marker_offsets=marker_offsets)
+    return build_from_tables(subject, segment_table(subject), read_landmarks(), scale=scale,
+                             marker_offsets=marker_offsets, girdle=girdle)
 
 
 def build_from_tables(
@@ -203,9 +237,11 @@ def build_from_tables(
     *,
     scale: Mapping[str, float] | None = None,
     marker_offsets: Mapping[str, tuple[str, Sequence[float]]] | None = None,
+    girdle: bool = False,
 ) -> Skeleton:
     """``build_skeleton`` from an already read segment table and landmark table (for loops that rebuild)."""
     where = subject.name
+    girdle = girdle or any(seg in GIRDLE_SEGMENTS for seg, _ in (marker_offsets or {}).values())
     personalised = scale is not None or bool(marker_offsets)
     scale = _check_scale(scale, where)
     h = subject.stature_m
@@ -217,6 +253,8 @@ def build_from_tables(
     rows = table.to_dict("index")
     points = {r.name: (r.segment, _segment_point(r.segment, r.along, (r.x_h, r.y_h, r.z_h), lengths, h, scale))
               for r in landmarks.itertuples(index=False)}
+    if girdle:
+        _rehome_on_scapulae(points)
 
     model = pin.Model()
     model.name = subject.name
@@ -226,7 +264,7 @@ def build_from_tables(
     lower, upper, neutral = [-10.0, -10.0, -10.0, -1.0, -1.0, -1.0, -1.0], [10.0] * 3 + [1.0] * 4, {}
     joints: dict[str, tuple[int, ...]] = {}
     joint_segments: dict[str, str] = {}
-    for name, parent, child, dofs, side, template in _joint_groups():
+    for name, parent, child, dofs, side, template in _joint_groups(girdle):
         parent_id = body_joint[parent]
         placement = pin.SE3(np.eye(3), _joint_origin(template, parent, side, points, lengths, scale))
         idx = []
@@ -238,12 +276,13 @@ def build_from_tables(
             upper.append(np.radians(hi))
             neutral[coordinate] = np.radians(q0)
             parent_id, placement = jid, pin.SE3.Identity()
-        model.appendBodyToJoint(parent_id, _inertia(child, rows, l5s1_h, h, scale[child]), pin.SE3.Identity())
+        if child in rows:  # the girdle's scapulae are massless: their mass is in de Leva's upper trunk
+            model.appendBodyToJoint(parent_id, _inertia(child, rows, l5s1_h, h, scale[child]), pin.SE3.Identity())
         body_joint[child] = parent_id
         joints[name], joint_segments[name] = tuple(idx), child
     model.lowerPositionLimit = np.array(lower)
     model.upperPositionLimit = np.array(upper)
-    for seg in SEGMENTS:
+    for seg in SEGMENTS + (GIRDLE_SEGMENTS if girdle else ()):
         model.addFrame(pin.Frame(seg, body_joint[seg], pin.SE3.Identity(), pin.FrameType.BODY))
 
     marker_frames, centre_frames, marker_segments = {}, {}, {}
@@ -279,6 +318,16 @@ def _scaled_table(table: pd.DataFrame, scale: Mapping[str, float]) -> pd.DataFra
     for col in ("length_m", "com_m", "rg_sagittal_m", "rg_transverse_m", "rg_longitudinal_m"):
         out[col] = out[col] * factor
     return out
+
+
+def _rehome_on_scapulae(points: dict) -> None:
+    """Move the girdle's landmarks from the thorax onto the scapulae (frames aligned at q = 0)."""
+    for side in SIDES:
+        _, sc = points[_expand("sc_{s}", side)]
+        for template in _ON_SCAPULA:
+            name = _expand(template, side)
+            segment, p = points[name]
+            points[name] = (_expand("scapula_{s}", side), p - sc)
 
 
 def _joint_origin(template: str, parent: str, side: str | None, points, lengths, scale) -> np.ndarray:

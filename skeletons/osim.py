@@ -170,6 +170,15 @@ def model_marker_names(skeleton: Skeleton, marker_names: Mapping[str, str] | Non
     return {m: out[m] for m in skeleton.marker_frames if m in out}
 
 
+def _length(model: pin.Model, lengths, segment: str, jid: int) -> float:
+    """A segment's length for its display: the table's, or (a girdle's scapula, not in the table) the
+    distance to the joint it carries."""
+    if segment in lengths:
+        return float(lengths[segment])
+    children = [j for j in range(jid + 1, model.njoints) if model.parents[j] == jid]
+    return float(np.linalg.norm(model.jointPlacements[children[0]].translation)) if children else 0.05
+
+
 def to_osim(skeleton: Skeleton, *, marker_names: Mapping[str, str] | None = None) -> str:
     """The skeleton as OpenSim 4 model XML (a string; the caller writes it atomically).
 
@@ -184,7 +193,7 @@ def to_osim(skeleton: Skeleton, *, marker_names: Mapping[str, str] | None = None
     segment_of = _segment_of_joint(model)
     lower, upper, q0 = model.lowerPositionLimit, model.upperPositionLimit, skeleton.neutral
     lengths = skeleton.segments["length_m"]  # already personalised (scaled) lengths
-    bodies = [_body(seg, model.inertias[jid], float(lengths[seg])) for jid, seg in sorted(segment_of.items())]
+    bodies = [_body(seg, model.inertias[jid], _length(model, lengths, seg, jid)) for jid, seg in sorted(segment_of.items())]
 
     # the pelvis: free flyer -> 3 rotations + 3 translations from ground, OpenSim's order and axes
     e = np.eye(3)

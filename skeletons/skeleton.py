@@ -64,6 +64,18 @@ class Skeleton:
     def name(self) -> str:
         return self.subject.name
 
+    @property
+    def segment_names(self) -> tuple[str, ...]:
+        """The body segments with a frame: ``SEGMENTS``, then the girdle's scapulae when it has one."""
+        from .anthropometry import GIRDLE_SEGMENTS, SEGMENTS
+
+        return SEGMENTS + tuple(g for g in GIRDLE_SEGMENTS if self.model.existFrame(g))
+
+    @property
+    def has_girdle(self) -> bool:
+        """Whether the arms hang from a shoulder girdle (``build_skeleton(..., girdle=True)``)."""
+        return self.model.existFrame("scapula_l")
+
     def neutral_q(self) -> np.ndarray:
         """(nq,) a neutral seated posture (hips 90 deg flexed, knees 100 deg included), a copy."""
         return self.neutral.copy()

@@ -43,11 +43,14 @@ CASES = {
     "cortex-walk1": (MOCAP / "c3dio/tests/c3d_org_samples/sample_00/Motion Analysis Corporation/Walk1.c3d", None,
                      SUBJECT, 0.99, 0.07, 0),
     "motek": (MOCAP / "BTKData/Input/TRCSamples/MOTEK/T.trc", None, SUBJECT, 0.99, 0.035, 0),
-    # the shoulder girdle (scapula, clavicle) is not in the model: arm and scapula clusters miss by 10-22 cm
-    # in the fastest phases of these two; those frames are explained in the warnings
-    "tennis-serve": (KTK / "kinematics_tennis_serve.c3d", None, SUBJECT, 0.95, 0.25, 160),
+    # the tennis serve is fitted without the shoulder girdle (auto: it has no scapula clusters): its acromion
+    # markers miss by up to 12 cm in the serve (with the girdle: tests/test_shoulder_girdle.py). The racing
+    # propulsion's scapula clusters give it the girdle (was 80.6 % converged, 21.2 cm, 95 frames over 10 cm;
+    # now 99.6 %, 12.8 cm, 26 frames); its sternum marker is missing in 679 of 700 frames, which the
+    # warnings of the frames over 10 cm name
+    "tennis-serve": (KTK / "kinematics_tennis_serve.c3d", None, SUBJECT, 0.97, 0.25, 160),
     "racing-propulsion": (KTK / "kinematics_racing_propulsion.c3d", KTK / "kinematics_racing_static.c3d", SUBJECT,
-                          0.75, 0.25, 120),
+                          0.97, 0.16, 40),
 }
 
 

@@ -37,6 +37,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "the quality gate checks the share of seated frames against it)")
     parser.add_argument("--gate", type=Path, metavar="CSV",
                         help="quality-gate limits (criterion,value rows over data/reference/quality_gate.csv; docs/quality.md)")
+    parser.add_argument("--girdle", choices=("auto", "on", "off"), default="auto",
+                        help="shoulder girdle (scapulae turning about the sternoclavicular joints, carrying the "
+                             "acromion markers): auto = when the static trial, else the capture, has scapula "
+                             "cluster markers; 'on' for overhead or sports motions (docs/quality.md)")
     parser.add_argument("--out", type=Path, required=True, help="results folder of the trial")
 
 
@@ -50,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
 
     s = process_trial(args.capture, subject, static=args.static, grf=args.grf, out_dir=args.out,
                       cutoff_hz=args.cutoff_hz, wheel=args.wheel, task=args.task, reference_seat=args.reference_seat,
-                      up_axis=args.up_axis, units=args.units, seated=args.seated, package=args.package, gate=args.gate)
+                      up_axis=args.up_axis, units=args.units, seated=args.seated, package=args.package, gate=args.gate,
+                      girdle={"auto": None, "on": True, "off": False}[args.girdle])
     med = s["angles_seated_median_deg"]
     shown = ", ".join(f"{k} {med[k]:.1f}" for k in ("trunk_inclination", "trunk_thigh_l", "knee_l", "knee_r")
                       if med.get(k) is not None)

@@ -175,7 +175,7 @@ def _markers(skeleton: Skeleton, motion: Motion, capture: Capture) -> tuple[_Mar
     if extra:
         reg_frames = np.linspace(0, min(len(motion.q), 200) - 1, min(len(motion.q), 20)).astype(int)
         X = capture.positions_m[reg_frames][:, [idx[l] for l in extra]]
-        reg = register_markers(skeleton, motion.q[reg_frames], X, extra, registry_segments(extra))
+        reg = register_markers(skeleton, motion.q[reg_frames], X, extra, registry_segments(extra, skeleton.segment_names))
         seg_joint = segment_joints(skeleton)
         for label, (seg, off, _) in reg.items():
             place[label], segs[label] = (seg_joint[seg], np.asarray(off, float)), seg
