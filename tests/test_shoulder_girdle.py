@@ -181,3 +181,25 @@ def test_the_glb_and_urdf_exports_take_a_girdle_skeleton() -> None:
     assert segment_parents(sk)["upper_arm_l"] == "thorax"
     urdf = to_urdf(sk)
     assert '<joint name="clav_elev_l" type="revolute"><parent link="thorax"/>' in urdf
+
+
+@pytest.mark.slow
+def test_process_with_the_girdle_on_writes_its_coordinates(tmp_path) -> None:
+    from posture.process import process_trial
+
+    s = process_trial(KTK / "kinematics_tennis_serve.c3d", SUBJECT, out_dir=tmp_path / "serve", girdle=True,
+                      task="tennis serve")
+    assert s["marker_rms_m"] < 0.016  # 2.19 cm without the girdle (test above)
+    header = next(l for l in (tmp_path / "serve/coordinates.mot").read_text().splitlines() if l.startswith("time"))
+    assert all(c in header.split("\t") for c in GIRDLE_COORDS)
+
+
+def test_the_process_command_takes_the_girdle_choice() -> None:
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "posture", "process", "--help"], capture_output=True, text=True)
+    assert "--girdle {auto,on,off}" in out.stdout
+    bad = subprocess.run([sys.executable, "-m", "posture", "process", "x.c3d", "--stature", "1.7", "--mass", "70",
+                          "--sex", "male", "--out", "o", "--girdle", "yes"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "invalid choice: 'yes'" in bad.stderr
