@@ -186,9 +186,9 @@ class _Solver:
         return kernel.fit_sequence(self.tree, self.markers, q, X, present, enough, temporal=temporal,
                                    retry_factor=RETRY_FACTOR, retry_margin_m=RETRY_MARGIN_M, **self._options(None))
 
-    def each(self, Q: np.ndarray, X: np.ndarray, present: np.ndarray):
+    def each(self, Q: np.ndarray, X: np.ndarray, present: np.ndarray, *, max_iter: int | None = None):
         """Every frame from its own start Q (T, nq): Q, residuals (T, M), converged (T,)."""
-        return kernel.fit_each(self.tree, self.markers, Q, X, present, **self._options(None))
+        return kernel.fit_each(self.tree, self.markers, Q, X, present, **self._options(max_iter))
 
     def residuals(self, q: np.ndarray, X: np.ndarray, present: np.ndarray) -> np.ndarray:
         """(M,) distance model-measured marker at ``q``, m; NaN where missing."""
@@ -297,12 +297,11 @@ def fit_frames(skeleton: Skeleton, ms: MarkerSet, X: np.ndarray, *, robust: str 
     temporal[:6] = 0.0
     Q, R, conv, _ = solver.sequence(q, X, present, enough, temporal)
     if polish:
-        _polish(skeleton, ms, prior, robust, max_iter, Q, R, conv, X, present, enough)
+        _polish(solver, Q, R, conv, X, present, enough)
     return Q, R, conv, held
 
 
-def _polish(skeleton: Skeleton, ms: MarkerSet, prior: np.ndarray, robust: str | None, max_iter: int,
-            Q: np.ndarray, R: np.ndarray, conv: np.ndarray, X: np.ndarray, present: np.ndarray,
+def _polish(solver: _Solver, Q: np.ndarray, R: np.ndarray, conv: np.ndarray, X: np.ndarray, present: np.ndarray,
             enough: np.ndarray) -> None:
     """Solve the frames that did not converge again, from where they stopped, with POLISH_FACTOR times
     the iterations (in place): a fast arm swing that the warm start left far behind costs those frames
@@ -310,8 +309,7 @@ def _polish(skeleton: Skeleton, ms: MarkerSet, prior: np.ndarray, robust: str | 
     bad = np.flatnonzero(enough & ~conv)
     if not bad.size:
         return
-    polisher = _Solver(skeleton, ms, prior, robust, max_iter * POLISH_FACTOR)
-    Qb, Rb, cb = polisher.each(Q[bad], X[bad], present[bad])
+    Qb, Rb, cb = solver.each(Q[bad], X[bad], present[bad], max_iter=solver.max_iter * POLISH_FACTOR)
     before = np.nansum(R[bad] ** 2, axis=1)
     better = np.nansum(Rb**2, axis=1) <= before
     keep = bad[better]

@@ -328,7 +328,7 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
         cache = personalisation_cache(subject, static_block["sha256"], subjects_dir, girdle=girdle)
         static_block["personalisation"] = "reused" if cache is not None and cache.is_file() else "fitted"
     if girdle is None and static is None:  # no static trial to decide from: the motion's markers decide
-        girdle = needs_girdle(capture.labels) or None
+        girdle = needs_girdle(capture.labels)
     skeleton = skeleton_for(subject, static=static, up_axis=up_axis, cache_dir=subjects_dir, girdle=girdle)
     result = analyse_trial(capture, skeleton, grf=grf, seated=seated, reference_seat=reference_seat, task=task,
                            cutoff_hz=cutoff_hz, wheel=wheel, comfort_source=comfort_source, package=package,

@@ -109,7 +109,8 @@ def personalise(skeleton: Skeleton, static_capture: Capture, *, fit_scale: bool 
     ms = marker_set(scaled, skeleton_placements(scaled, known))
     q, _, _, _ = fit_frames(scaled, ms, X, max_iter=30)
     if girdle:  # the static posture defines the scapulae's reference: the girdle at zero, as the thorax
-        q, scaled = _girdle_at_zero(q, scaled), build_skeleton(subject, scale=_scale_dict(factors), girdle=True)
+        with_girdle = build_skeleton(subject, scale=_scale_dict(factors), girdle=True)
+        q, scaled = _girdle_at_zero(q, scaled, with_girdle), with_girdle
     Xall = static_capture.positions_m[frames][:, [idx[l] for l in labels]]
     segments = dict(registry_segments(labels, scaled.segment_names))
     segments.update({l: scaled.marker_segments[l] for l in labels if l in scaled.marker_segments})
@@ -118,9 +119,8 @@ def personalise(skeleton: Skeleton, static_capture: Capture, *, fit_scale: bool 
     return build_skeleton(subject, scale=_scale_dict(factors), marker_offsets=offsets, girdle=girdle)
 
 
-def _girdle_at_zero(q: np.ndarray, skeleton: Skeleton) -> np.ndarray:
-    """(F, nq) of ``skeleton`` -> the same postures on its girdle skeleton, the girdle's coordinates at 0."""
-    girdle = build_skeleton(skeleton.subject, scale=dict(skeleton.scale), girdle=True)
+def _girdle_at_zero(q: np.ndarray, skeleton: Skeleton, girdle: Skeleton) -> np.ndarray:
+    """(F, nq) of ``skeleton`` -> the same postures on ``girdle`` (its girdle twin), the girdle's coordinates at 0."""
     src, dst = skeleton.model, girdle.model
     out = np.zeros((len(q), dst.nq))
     out[:, :7] = q[:, :7]

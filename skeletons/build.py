@@ -326,8 +326,7 @@ def _rehome_on_scapulae(points: dict) -> None:
         _, sc = points[_expand("sc_{s}", side)]
         for template in _ON_SCAPULA:
             name = _expand(template, side)
-            segment, p = points[name]
-            points[name] = (_expand("scapula_{s}", side), p - sc)
+            points[name] = (_expand("scapula_{s}", side), points[name][1] - sc)
 
 
 def _joint_origin(template: str, parent: str, side: str | None, points, lengths, scale) -> np.ndarray:

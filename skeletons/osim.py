@@ -175,8 +175,8 @@ def _length(model: pin.Model, lengths, segment: str, jid: int) -> float:
     distance to the joint it carries."""
     if segment in lengths:
         return float(lengths[segment])
-    children = [j for j in range(jid + 1, model.njoints) if model.parents[j] == jid]
-    return float(np.linalg.norm(model.jointPlacements[children[0]].translation)) if children else 0.05
+    child = next(j for j in range(jid + 1, model.njoints) if model.parents[j] == jid)
+    return float(np.linalg.norm(model.jointPlacements[child].translation))
 
 
 def to_osim(skeleton: Skeleton, *, marker_names: Mapping[str, str] | None = None) -> str:

@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 import pinocchio as pin
 
+from .anthropometry import GIRDLE_SEGMENTS, SEGMENTS
 from .errors import SkeletonError
 from .types import Subject
 
@@ -67,14 +68,12 @@ class Skeleton:
     @property
     def segment_names(self) -> tuple[str, ...]:
         """The body segments with a frame: ``SEGMENTS``, then the girdle's scapulae when it has one."""
-        from .anthropometry import GIRDLE_SEGMENTS, SEGMENTS
-
         return SEGMENTS + tuple(g for g in GIRDLE_SEGMENTS if self.model.existFrame(g))
 
     @property
     def has_girdle(self) -> bool:
         """Whether the arms hang from a shoulder girdle (``build_skeleton(..., girdle=True)``)."""
-        return self.model.existFrame("scapula_l")
+        return self.model.existFrame(GIRDLE_SEGMENTS[0])
 
     def neutral_q(self) -> np.ndarray:
         """(nq,) a neutral seated posture (hips 90 deg flexed, knees 100 deg included), a copy."""

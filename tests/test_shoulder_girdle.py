@@ -94,7 +94,7 @@ def test_a_personalisation_keeps_its_girdle_and_a_forced_choice_has_its_own_cach
     assert len(names) == 3
 
 
-def test_the_opensim_export_carries_the_scapulae() -> None:
+def test_the_opensim_export_carries_the_scapulae(tmp_path) -> None:
     sk = build_skeleton(SUBJECT, girdle=True)
     text = to_osim(sk)
     assert '<Body name="scapula_l">' in text and '<Body name="scapula_r">' in text
@@ -103,14 +103,11 @@ def test_the_opensim_export_carries_the_scapulae() -> None:
         assert f'<Coordinate name="{c}">' in text
     assert "<socket_parent_frame>/bodyset/scapula_l</socket_parent_frame>" in text  # the arm hangs from it
     opensim = pytest.importorskip("opensim")
-    import tempfile, pathlib
-
-    with tempfile.TemporaryDirectory() as d:
-        path = pathlib.Path(d) / "girdle.osim"
-        path.write_text(text)
-        model = opensim.Model(str(path))
-        model.initSystem()
-        assert model.getCoordinateSet().getSize() == sk.model.nv
+    path = tmp_path / "girdle.osim"
+    path.write_text(text)
+    model = opensim.Model(str(path))
+    model.initSystem()
+    assert model.getCoordinateSet().getSize() == sk.model.nv
 
 
 def _hide_scapulae(capture):
