@@ -119,6 +119,12 @@ SACRAL_NODES_M = ((-0.05, 0.04), (-0.08, 0.06))
 THIGH_NODES = (0.2, 0.35, 0.5, 0.65, 0.8)
 #: a backrest node pushes only within this distance of the backrest surface, m (AnyBody's gate)
 BACKREST_GATE_M = 0.05
+#: the pan pushes only while the buttocks' lowest unloaded skin point under the tuberosities is less than
+#: this far above the pan's plane. The plane lies at the skin compressed under the seated load
+#: (``IT_COMPRESSION_M`` below the unloaded skin), so the gate shuts 3.3 cm above the quiet seated
+#: pelvis: once it has risen off the seat, nothing holds it there (a rule of the contact, chosen on
+#: STS1: docs/contacts.md gives the plates' seat load against this height)
+PAN_GATE_M = 0.01
 #: ischial tuberosity relative to the hip joint centre, fraction of stature in the pelvis frame
 #: (x forward, y left, z up): 2.6 cm behind, 7.9 cm below, 2.7 cm medial for a 1.75 m adult
 #: (pelvic geometry after Bell et al. 1990, rounded: an estimate)
@@ -151,7 +157,8 @@ class SupportNode:
     point : (3,) position in that joint's frame, m (the bone for pan nodes, the skin or sole otherwise).
     tissue_m : unloaded soft tissue between the point and the support, m (pan nodes; 0 otherwise).
     stiffness : relative spring stiffness of the node's tissue, modulus / thickness (pan nodes).
-    role : ``heel`` or ``ball`` for floor nodes, else ``""``.
+    role : ``heel`` or ``ball`` for floor nodes, ``tuberosity`` for the buttocks' nodes under the ischial
+        tuberosity (the pan's gate, ``PAN_GATE_M``), else ``""``.
     """
 
     contact: str
@@ -228,9 +235,10 @@ def support_nodes(skeleton, *, wheel: bool = False) -> list[SupportNode]:
         hip = _frame(skeleton, f"hip_{s}", f"seat_{s}")
         ischium = hip.placement.translation + h * np.array(ISCHIUM_H) * mirror[s]
         offsets = [(dx, 0.0) for dx in ISCHIAL_NODES_M] + list(RAMUS_NODES_M) + list(SACRAL_NODES_M)
-        for dx, dz in offsets:
+        for k, (dx, dz) in enumerate(offsets):
             p = ischium + np.array([dx, 0.0, dz]) * h / 1.75
-            nodes.append(SupportNode(f"seat_{s}", "pan", hip.parentJoint, p, IT_TISSUE_M, 1.0 / IT_TISSUE_M))
+            nodes.append(SupportNode(f"seat_{s}", "pan", hip.parentJoint, p, IT_TISSUE_M, 1.0 / IT_TISSUE_M,
+                                     role="tuberosity" if k < len(ISCHIAL_NODES_M) else ""))
     for s in ("l", "r"):
         knee = _frame(skeleton, f"knee_{s}", f"thigh_{s}")  # on the thigh: its origin is the hip
         thick = THIGH_TISSUE_H * h
@@ -358,6 +366,7 @@ class SupportSolver:
             self._stiff = np.where(self._stiff > 0, 1.0 / IT_TISSUE_M, 0.0)
         pan = self.surface == "pan"
         ischial = pan & np.array([n.contact.startswith("seat_") for n in nodes])
+        self._tuberosity = np.array([n.role == "tuberosity" for n in nodes], bool)
         # springs: IT_LOAD_SHARE of body weight on one side's ischial nodes compresses them by IT_COMPRESSION_M
         # (tissue on a rigid seat, exponent 1.5), or sinks them FOAM_SINK_M into a cushion (linear)
         per_side = len(ISCHIAL_NODES_M)
@@ -406,6 +415,13 @@ class SupportSolver:
             share[heel_i], share[ball_i] = 0.5 * wh, 0.5 * wb
         return share, at, level
 
+    def _at_pan(self, points: np.ndarray) -> bool:
+        """Whether the buttocks are at the pan: the lowest unloaded skin point under the tuberosities
+        less than ``PAN_GATE_M`` above the pan's plane (``points`` the nodes' bone positions)."""
+        n = _unit(self.seat.pan.normal)
+        skin = points[self._tuberosity] @ n - self._tissue[self._tuberosity]
+        return bool(skin.min() <= float(np.asarray(self.seat.pan.point_m, float) @ n) + PAN_GATE_M)
+
     def solve(self, model: pin.Model, data: pin.Data, q: np.ndarray, h: np.ndarray, *,
               surfaces: Mapping[str, bool] | None = None, loads: Mapping[str, float] | None = None,
               iterations: int = 3) -> ContactSolution:
@@ -416,7 +432,8 @@ class SupportSolver:
         model, data : the skeleton's model and a Data of the caller (one per worker).
         q : (nq,) configuration; kinematics and Jacobians are computed here.
         h : (nv,) ``rnea(q, v, a)`` (with any measured external forces already applied).
-        surfaces : which surfaces can push this frame (default all): ``{"pan": seated, ...}``.
+        surfaces : which surfaces can push this frame (default all): ``{"pan": seated, ...}``; the pan
+            pushes only while the buttocks are at it (``PAN_GATE_M``), the backrest within ``BACKREST_GATE_M``.
         loads : each surface's load (N) the shapes start from (the previous frame's ``loads``);
             the shape and the programme are iterated until the pan's load changes < 1 % of weight.
         """
@@ -424,6 +441,8 @@ class SupportSolver:
         pin.computeJointJacobians(model, data, q)
         points = self.positions(data)
         active = np.array([(surfaces or {}).get(s, True) for s in self.surface], bool)
+        if (active & self._tuberosity).any() and not self._at_pan(points):
+            active &= self.surface != "pan"
         back = self.surface == "backrest"
         if back.any():  # a backrest pushes only where the back is at it (AnyBody's gate)
             d = (points - np.asarray(self.seat.backrest.point_m, float)) @ np.asarray(self.seat.backrest.normal, float)

@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from posture.contacts import SupportSolver, foot_shape, pan_shape
+from posture.contacts import PAN_GATE_M, SupportSolver, foot_shape, pan_shape
 from posture.package import bundled_package, package_from_dict
 from posture.predict import predict_posture, static_loads
 from posture.results import FILES, TrialResult, read_results, write_results
@@ -91,6 +91,29 @@ def test_pan_and_feet_share_the_body_weight_by_the_lever_rule_of_their_shapes(sk
     expected_feet = weight * (x_com - x_pan) / (x_feet - x_pan)
     assert sol.forces[feet, 2].sum() == pytest.approx(expected_feet, abs=0.01 * weight)
     assert sol.forces[pan, 2].sum() + sol.forces[feet, 2].sum() == pytest.approx(weight, rel=1e-9)
+
+
+@pytest.mark.parametrize("rise_m, pan_pushes", [(0.0, True), (0.0227 + PAN_GATE_M - 0.002, True),
+                                                 (0.0227 + PAN_GATE_M + 0.002, False), (0.10, False)])
+def test_the_pan_lets_go_once_the_buttocks_have_risen_off_it(skeleton, rise_m, pan_pushes):
+    """The seat is estimated under the still seated body, its plane at the skin compressed by 22.7 mm;
+    the same body lifted by ``rise_m`` (the seated flag still on, as it is for a few frames after
+    seat-off) loads the pan only while its tuberosities' unloaded skin is within PAN_GATE_M of it."""
+    model, data = skeleton.model, skeleton.model.createData()
+    q = skeleton.neutral_q()
+    seat = estimate_seat(skeleton, np.tile(q, (12, 1)), np.ones(12, bool))
+    lifted = q.copy()
+    lifted[:3] += rise_m * np.asarray(seat.pan.normal, float)
+    solver = SupportSolver(skeleton, seat)
+    g = pin.computeGeneralizedGravity(model, data, lifted).copy()
+    sol = solver.solve(model, data, lifted, g, surfaces={"pan": True})
+    weight = sum(I.mass for I in model.inertias) * 9.81
+    pan = solver.surface == "pan"
+    if pan_pushes:
+        assert sol.residual_n < 1e-6 and sol.forces[pan, 2].sum() > 0.5 * weight
+    else:  # a still seated posture off the pan falls backwards: the feet alone cannot balance it, and the residual says so
+        assert np.abs(sol.forces[pan]).max() == 0.0 and "pan" not in sol.loads
+        assert sol.residual_n > 0.05 * weight
 
 
 def test_a_still_seated_body_loads_the_buttocks_not_the_thighs_on_a_rigid_chair(skeleton):

@@ -42,6 +42,17 @@ def test_the_chair_has_no_backrest_in_the_held_out_trials_either(case):
     assert case.seat.to_dict()["source"] == "estimated" and case.seat.to_dict()["backrest"] is None
 
 
+#: the worse knee's RMS from OpenSim on all frames before the pan's gate (posture.contacts.PAN_GATE_M),
+#: N.m: STSAsym1 29.6 (right), STSweakLegs1 20.1 (left); with it 20.8 and 14.1
+KNEE_RMS_WITHOUT_GATE_NM = {"STSAsym1": 29.6, "STSweakLegs1": 20.1}
+
+
+def test_the_knees_follow_opensim_better_once_the_pan_lets_go(trial, numbers):
+    """The gate was set on STS1: here it must still bring the worse knee at least 20 % closer to OpenSim."""
+    worst = max(numbers["joints"][j]["rms_all_nm"] for j in ("knee_l", "knee_r"))
+    assert worst < 0.8 * KNEE_RMS_WITHOUT_GATE_NM[trial]
+
+
 def test_quiet_sitting_feet_share_within_3_percent_of_the_plates(trial, numbers, request):
     """Met on STSweakLegs1 (9.5 % estimated, 9.1 % on the plates, 114 quiet frames); not on STSAsym1
     (19.8 % against 15.0 %, 20 quiet frames): leaning on one side, the subject puts more weight on

@@ -76,6 +76,15 @@ def test_the_ankle_torque_has_the_sign_of_opensims_over_the_trial(numbers):
         assert numbers["joints"][joint]["corr_all"] > 0.3, joint
 
 
+def test_the_knees_follow_opensim_once_the_pan_lets_go_at_seat_off(numbers):
+    """The pan pushes only while the buttocks are at it (``posture.contacts.PAN_GATE_M``). Without that
+    gate it held up to half the body weight for the frames after seat-off that are still flagged seated,
+    and the knees were 21.8 / 17.2 N.m RMS from OpenSim on all frames; with it 15.1 / 10.8 (the gate
+    was set on this trial: the held-out trials check it too)."""
+    for joint in ("knee_l", "knee_r"):
+        assert numbers["joints"][joint]["rms_all_nm"] < 16.0, joint
+
+
 @pytest.mark.xfail(strict=True, reason="the 5 / 8 N.m criterion is not met: off the seat the plates and the kinematics "
                    "disagree (OpenSim's pelvis residual ~28 N.m RMS, ~60 N.m at seat-off, on AddBiomechanics' own model "
                    "too); an exact base equilibrium moves that disagreement into the legs (docs/contacts.md)")
