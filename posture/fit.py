@@ -84,6 +84,15 @@ MISPLACED_M = 0.06
 TEMPORAL_WEIGHT = 0.005
 #: a joint is held when an unobservable direction has more than this fraction of its energy in it
 HELD_FRACTION = 0.75
+#: the root's rotation about an axis is unseen when its projection on the markers' null space
+#: (with the root's own columns) is longer than this (0 when the pelvis has markers; about 0.7 when one
+#: trunk joint can undo it)
+ROOT_UNSEEN = 0.3
+#: pull of an unseen root rotation towards the previous frame's, m of marker error per rad. Chosen on
+#: the wheelchair-racing capture (no pelvis or leg markers) over four stated bodies: 0.01 gave 2.64 cm
+#: RMS at 1.75 m, 0.02 1.78-2.29 cm (without the pull 2.09-2.55), 0.05 hurt the fit without a girdle
+#: (3.30 -> 4.95 cm); the sequence is path-dependent, so treat the value as a setting, not an optimum
+ROOT_TEMPORAL_WEIGHT = 0.02
 #: prior on observed coordinates, as a fraction of prior_weight: resolves near-null
 #: directions (how lumbar and thorax share a trunk flexion) without biasing what markers see
 REGULARISATION = 0.1
@@ -222,11 +231,15 @@ def _rigid_fit(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return R, cb - R @ ca
 
 
-def _null_space(skeleton: Skeleton, ms: MarkerSet, q: np.ndarray, present: np.ndarray) -> np.ndarray:
-    """(K, nv) orthonormal directions the present markers do not see at ``q`` (free flyer excluded)."""
+def _null_space(skeleton: Skeleton, ms: MarkerSet, q: np.ndarray, present: np.ndarray, *,
+                with_root: bool = False) -> np.ndarray:
+    """(K, nv) orthonormal directions the present markers do not see at ``q``: of the joints alone
+    (the free flyer held), or ``with_root`` of the free flyer and the joints together."""
     model = skeleton.model
     _, J = _positions_and_jacobian(model, model.createData(), q, ms)
-    J = J[present].reshape(-1, model.nv)[:, 6:]
+    J = J[present].reshape(-1, model.nv)
+    if not with_root:
+        J = J[:, 6:]
     norms = np.linalg.norm(J, axis=0)
     Jn = J / np.where(norms > 1e-9, norms, 1.0)
     Jn[:, norms <= 1e-9] = 0.0
@@ -234,7 +247,18 @@ def _null_space(skeleton: Skeleton, ms: MarkerSet, q: np.ndarray, present: np.nd
     s_full = np.zeros(vt.shape[0])
     s_full[: s.size] = s
     null = vt[s_full < NULL_TOLERANCE * max(s_full.max(), 1e-12)]
-    return np.hstack([np.zeros((null.shape[0], 6)), null])
+    return null if with_root else np.hstack([np.zeros((null.shape[0], 6)), null])
+
+
+def unseen_root_axes(skeleton: Skeleton, ms: MarkerSet, q: np.ndarray, present: np.ndarray) -> np.ndarray:
+    """(3,) bool: the root's rotations (about its own axes) that the present markers do not see,
+    because joints can turn against them with no marker moving (an upper-body capture: no pelvis
+    or leg markers, the trunk joints unwinding the pelvis)."""
+    null = _null_space(skeleton, ms, q, present, with_root=True)
+    if not null.size:
+        return np.zeros(3, bool)
+    projector = null.T @ null
+    return np.array([np.linalg.norm(projector[:, k]) > ROOT_UNSEEN for k in (3, 4, 5)])
 
 
 def held_coordinates(skeleton: Skeleton, ms: MarkerSet, q: np.ndarray, present: np.ndarray) -> tuple[np.ndarray, tuple[str, ...]]:
@@ -295,6 +319,10 @@ def fit_frames(skeleton: Skeleton, ms: MarkerSet, X: np.ndarray, *, robust: str 
         q, _, _ = solver.solve(q, X[first], present[first], max_iter=INITIAL_ITERATIONS)
     temporal = np.where(in_null, 0.0, TEMPORAL_WEIGHT**2)
     temporal[:6] = 0.0
+    # a root rotation no marker sees (no pelvis or leg markers) keeps the previous frame's: left free, the
+    # constant-velocity guess of the next frame carries its spin on (the trunk joints unwind it)
+    temporal[3:6] = np.where(unseen_root_axes(skeleton, ms, q, present[enough].mean(axis=0) >= 0.5),
+                             ROOT_TEMPORAL_WEIGHT**2, 0.0)
     Q, R, conv, _ = solver.sequence(q, X, present, enough, temporal)
     if polish:
         _polish(solver, Q, R, conv, X, present, enough)

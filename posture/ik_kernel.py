@@ -350,6 +350,32 @@ def _root_step(Rroot, proot, dv, Rout, pout):
 
 
 @njit(cache=True)
+def _root_offset(Rroot, Rtarget, out):
+    """out (3,) = log(Rtarget^T Rroot): the root's rotation from the target, in the root's own axes."""
+    E = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            E[i, j] = Rtarget[0, i] * Rroot[0, j] + Rtarget[1, i] * Rroot[1, j] + Rtarget[2, i] * Rroot[2, j]
+    c = min(max(0.5 * (E[0, 0] + E[1, 1] + E[2, 2] - 1.0), -1.0), 1.0)
+    angle = math.acos(c)
+    s = math.sin(angle)
+    f = 0.5 if s < 1e-9 else 0.5 * angle / s  # small angles: log(E) ~ (E - E^T) / 2
+    out[0] = f * (E[2, 1] - E[1, 2])
+    out[1] = f * (E[0, 2] - E[2, 0])
+    out[2] = f * (E[1, 0] - E[0, 1])
+
+
+@njit(cache=True)
+def _root_prior_cost(Rroot, Rtarget, prior, r0):
+    """Cost of the root's rotation away from ``Rtarget`` (weights^2 ``prior[3:6]``); r0 gets the offset."""
+    if prior[3] == 0.0 and prior[4] == 0.0 and prior[5] == 0.0:
+        r0[:] = 0.0
+        return 0.0
+    _root_offset(Rroot, Rtarget, r0)
+    return prior[3] * r0[0] * r0[0] + prior[4] * r0[1] * r0[1] + prior[5] * r0[2] * r0[2]
+
+
+@njit(cache=True)
 def _prior_cost(qr, q0r, prior):
     total = 0.0
     for r in range(qr.shape[0]):
@@ -361,7 +387,11 @@ def _prior_cost(qr, q0r, prior):
 @njit(cache=True)
 def _solve(q, X, present, parent, Rpl, tpl, axis, lower, upper, dof_parent, support, n_support, mbody, moff,
            prior, q0, loss, scale, max_iter, tol, qout, res):
-    """Projected Levenberg-Marquardt on one frame from ``q`` (nq,); writes qout, res. Returns (converged, cost, iterations)."""
+    """Projected Levenberg-Marquardt on one frame from ``q`` (nq,); writes qout, res. Returns (converged, cost, iterations).
+
+    ``prior`` (nv,) weights^2: of each joint coordinate towards ``q0``'s, and (``prior[3:6]``, about the
+    root's own axes) of the root's rotation towards ``q0``'s quaternion; the root's position is free.
+    """
     nr = parent.shape[0]
     nb = nr + 1
     nv = nr + 6
@@ -388,12 +418,17 @@ def _solve(q, X, present, parent, Rpl, tpl, axis, lower, upper, dof_parent, supp
     qr = q[7:].copy()
     q0r = q0[7:]
     qrt = np.empty(nr)
+    Rtarget = np.empty((3, 3))
+    _quat_to_matrix(q0[3], q0[4], q0[5], q0[6], Rtarget)
+    r0 = np.empty(3)
+    r0t = np.empty(3)
     for r in range(nr):
         qr[r] = min(max(qr[r], lower[r]), upper[r])
     _root_from_q(q, Rroot, proot)
     _kinematics(Rroot, proot, qr, parent, Rpl, tpl, axis, R, p, W)
     _marker_positions(R, p, mbody, moff, P)
-    cost = _cost(P, X, present, loss, scale, res, w) + _prior_cost(qr, q0r, prior)
+    cost = (_cost(P, X, present, loss, scale, res, w) + _prior_cost(qr, q0r, prior)
+            + _root_prior_cost(Rroot, Rtarget, prior, r0))
     lam = _LAMBDA_START
     converged = False
     it = 0
@@ -404,6 +439,9 @@ def _solve(q, X, present, parent, Rpl, tpl, axis, lower, upper, dof_parent, supp
             k = 6 + r
             H[k, k] += prior[k]
             g[k] -= prior[k] * (qr[r] - q0r[r])
+        for i in range(3):  # the root's rotation: log(Rt^T R exp(dw)) ~ r0 + dw
+            H[3 + i, 3 + i] += prior[3 + i]
+            g[3 + i] -= prior[3 + i] * r0[i]
         accepted = False
         while not accepted:
             for a in range(nv):
@@ -422,7 +460,8 @@ def _solve(q, X, present, parent, Rpl, tpl, axis, lower, upper, dof_parent, supp
             _root_step(Rroot, proot, dq, Rr2, pr2)
             _kinematics(Rr2, pr2, qrt, parent, Rpl, tpl, axis, Rt, pt, Wt)
             _marker_positions(Rt, pt, mbody, moff, Pt)
-            cost_t = _cost(Pt, X, present, loss, scale, rt, wt) + _prior_cost(qrt, q0r, prior)
+            cost_t = (_cost(Pt, X, present, loss, scale, rt, wt) + _prior_cost(qrt, q0r, prior)
+                      + _root_prior_cost(Rr2, Rtarget, prior, r0t))
             if cost_t <= cost:
                 accepted = True
                 moved = 0.0
@@ -439,6 +478,7 @@ def _solve(q, X, present, parent, Rpl, tpl, axis, lower, upper, dof_parent, supp
                 P[:] = Pt
                 w[:] = wt
                 res[:] = rt
+                r0[:] = r0t
                 cost = cost_t
                 lam = max(lam / 3.0, _LAMBDA_MIN)
                 if math.sqrt(moved) < tol:
@@ -498,7 +538,10 @@ def _sequence(q_start, X, present, enough, parent, Rpl, tpl, axis, lower, upper,
 
     Each coordinate is pulled weakly towards the neutral posture (weight^2 ``prior``) and towards
     the previous frame's value (``temporal``): a direction that markers stop seeing for a few
-    frames (a trunk whose markers are hidden) stays where it was instead of drifting.
+    frames (a trunk whose markers are hidden) stays where it was instead of drifting. ``temporal[3:6]``
+    pulls the root's rotation towards the previous frame's (``prior[3:6]`` must be 0: the neutral
+    posture has no orientation), and then the guess keeps the previous frame's root rotation instead
+    of extrapolating it: a rotation that no marker sees would otherwise carry its velocity on.
 
     A frame whose RMS jumps above ``retry_factor`` x the previous one + ``retry_margin`` (the guess
     fell into another minimum after fast motion) is solved again from the previous frame's
@@ -515,6 +558,7 @@ def _sequence(q_start, X, present, enough, parent, Rpl, tpl, axis, lower, upper,
     rb = np.empty(M)
     last_rms = np.inf
     weight = prior + temporal
+    hold_root = temporal[3] > 0.0 or temporal[4] > 0.0 or temporal[5] > 0.0
     target = q0.copy()
     for t in range(T):
         if not enough[t]:
@@ -524,7 +568,10 @@ def _sequence(q_start, X, present, enough, parent, Rpl, tpl, axis, lower, upper,
         for k in range(6, weight.shape[0]):
             if weight[k] > 0.0:
                 target[k + 1] = (prior[k] * q0[k + 1] + temporal[k] * q[k + 1]) / weight[k]
+        target[3:7] = q[3:7]  # the root's rotation is pulled (temporal[3:6]) towards the previous frame's only
         _extrapolate(q, previous, lower, upper, guess)
+        if hold_root:  # an unseen root rotation: no velocity carried on
+            guess[3:7] = q[3:7]
         ok, cost, _ = _solve(guess, X[t], present[t], parent, Rpl, tpl, axis, lower, upper, dof_parent, support,
                              n_support, mbody, moff, weight, target, loss, scale, max_iter, tol, qa, ra)
         tries[t] = 1

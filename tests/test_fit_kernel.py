@@ -78,3 +78,50 @@ def test_one_frame_recovers_a_posture_inside_the_limits(skeleton) -> None:
     assert ok and iterations < 100
     assert np.nanmax(r) < 1e-5
     assert np.all(q[7:] >= lo - 1e-12) and np.all(q[7:] <= hi + 1e-12)
+
+
+def test_the_root_offset_is_the_log_of_the_relative_rotation():
+    """``_root_offset`` (the root's pull towards the previous frame) against Pinocchio's log3, from
+    tiny to nearly half-turn rotations."""
+    rng = np.random.default_rng(3)
+    for angle in (1e-10, 1e-4, 0.3, 2.0, 3.1):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        target = pin.exp3(rng.normal(size=3))
+        R = target @ pin.exp3(angle * axis)
+        out = np.empty(3)
+        kernel._root_offset(R, target, out)
+        assert out == pytest.approx(pin.log3(target.T @ R), abs=1e-9)
+
+
+def test_a_root_rotation_no_marker_sees_keeps_the_previous_frames():
+    """Markers on the thorax alone, the lumbar joints free: turning the pelvis against the lumbar
+    moves no marker. With ``temporal[3:6]`` the fitted pelvis stays where the first frame put it
+    while the thorax turns; without it, the constant-velocity guess lets it drift."""
+    sk = build_skeleton(Subject(1.75, 70.0, "male"))
+    model = sk.model
+    tree = kernel.tree_of(model)
+    placements = skeleton_placements(sk, ("STRN", "CLAV", "C7", "T10", "LSHO", "RSHO"))
+    ms = marker_set(sk, placements)
+    markers = kernel.marker_model(ms.joint, ms.offset)
+    q0 = sk.neutral_q()
+    T = 40
+    Q = np.tile(q0, (T, 1))
+    jid = model.getJointId("lumbar_rotation")
+    Q[:, model.joints[jid].idx_q] = np.radians(np.linspace(0.0, 30.0, T))  # the trunk twists, the pelvis does not
+    X = np.array([kernel.positions(tree, markers, q) for q in Q])
+    present = np.ones(X.shape[:2], bool)
+    enough = np.ones(T, bool)
+    prior = np.full(model.nv, 1e-6)
+    prior[:6] = 0.0
+    pelvis = {}
+    for label, w in (("pulled", 0.05**2), ("free", 0.0)):
+        temporal = np.zeros(model.nv)
+        temporal[3:6] = w
+        Qf, R, _, _ = kernel.fit_sequence(tree, markers, q0, X, present, enough, prior=prior, q0=q0, temporal=temporal)
+        assert np.nanmax(np.abs(R)) < 1e-3  # both fit the markers
+        turned = [np.degrees(np.linalg.norm(pin.log3(pin.Quaternion(Qf[0, 3:7]).matrix().T @ pin.Quaternion(q[3:7]).matrix())))
+                  for q in Qf]
+        pelvis[label] = max(turned)
+    assert pelvis["pulled"] < 1.0
+    assert pelvis["free"] > 2.0 * pelvis["pulled"]

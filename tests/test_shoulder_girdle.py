@@ -122,6 +122,12 @@ def _summary(motion):
     return motion.converged[motion.fitted].mean(), rms, worst.max(), int((worst > 0.10).sum())
 
 
+def _pelvis_step_deg(skeleton, motion) -> float:
+    """Median rotation of the pelvis between consecutive frames, degrees."""
+    R = [pin.Quaternion(q[3:7]).matrix() for q in motion.q]
+    return float(np.median([np.degrees(np.linalg.norm(pin.log3(a.T @ b))) for a, b in zip(R[:-1], R[1:])]))
+
+
 @pytest.mark.slow
 def test_wheelchair_racing_follows_its_scapulae() -> None:
     with warnings.catch_warnings():
@@ -135,11 +141,13 @@ def test_wheelchair_racing_follows_its_scapulae() -> None:
     without = fit(_hide_scapulae(motion_cap), plain)
     cg, rg, mg, og = _summary(with_g)
     cp, rp, mp, op = _summary(without)
-    # measured (this commit): girdle 99.6 % converged, RMS 2.15 cm, max 12.8 cm, 26 frames over 10 cm;
-    # without it 98.3 %, 3.30 cm, 21.2 cm, 97 frames
+    # measured: girdle 99.4 % converged, RMS 1.83 cm, max 12.4 cm, 5 frames over 10 cm; without it 98.4 %,
+    # 3.35 cm, 20.7 cm, 92 frames. Before the unseen pelvis was held to its previous rotation: 2.15 cm,
+    # 12.8 cm, 26 frames (girdle), the pelvis turning 14.4 deg per frame (median); now 3.8
     assert cg >= 0.98
-    assert rg < rp - 0.008 and rg < 0.024
-    assert mg < 0.16 and og <= 40 and op >= 2 * og
+    assert rg < rp - 0.008 and rg < 0.021
+    assert mg < 0.15 and og <= 15 and op >= 2 * og
+    assert _pelvis_step_deg(girdle, with_g) < 5.0 and _pelvis_step_deg(plain, without) < 5.0
     # the sternum marker is missing in 679 of 700 frames: the warnings say the thorax is not anchored
     listed = [w for w in with_g.warnings if "more groups" not in w]
     assert listed and all(re.search(r"the thorax has [01] markers? of its own in this frame \(1 in the fit\)", w)
@@ -200,3 +208,25 @@ def test_the_process_command_takes_the_girdle_choice() -> None:
     bad = subprocess.run([sys.executable, "-m", "posture", "process", "x.c3d", "--stature", "1.7", "--mass", "70",
                           "--sex", "male", "--out", "o", "--girdle", "yes"], capture_output=True, text=True)
     assert bad.returncode == 2 and "invalid choice: 'yes'" in bad.stderr
+
+
+@pytest.mark.slow
+def test_only_a_capture_without_pelvis_markers_has_an_unseen_pelvis_rotation(monkeypatch) -> None:
+    """``fit`` asks ``unseen_root_axes`` which of the pelvis' rotations no marker sees: all three for the
+    racing capture (no pelvis or leg markers: the trunk joints can unwind any turn of the pelvis), none
+    for the tennis serve's full Plug-in Gait set."""
+    import posture.fit as fit_module
+
+    seen = []
+    real = fit_module.unseen_root_axes
+    monkeypatch.setattr(fit_module, "unseen_root_axes", lambda *a, **k: seen.append(real(*a, **k)) or seen[-1])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        racing = read_capture(KTK / "kinematics_racing_propulsion.c3d")
+        tennis = read_capture(KTK / "kinematics_tennis_serve.c3d")
+    for capture, expected in ((racing, [True, True, True]), (tennis, [False, False, False])):
+        seen.clear()
+        short = dataclasses.replace(capture, positions_m=capture.positions_m[:30],
+                                    filled=None if capture.filled is None else capture.filled[:30])
+        fit(short, build_skeleton(SUBJECT))
+        assert seen and all(s.tolist() == expected for s in seen), (capture.source, seen)
