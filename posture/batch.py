@@ -44,7 +44,7 @@ from typing import Any, Callable, Iterable, Iterator, Mapping
 import pandas as pd
 
 from skeletons.errors import BatchError, PostureError
-from skeletons.types import Subject, sex_note
+from skeletons.types import GIRDLE_CHOICES, Subject, sex_note
 
 from . import results
 from .atomic import write_csv
@@ -58,8 +58,10 @@ OPTIONAL_COLUMNS = ("static", "grf")
 #: optional text columns: ``task`` says what the subject did (``driving (sedan)``, ``sit-to-stand``),
 #: so a knowledge base can be built from one task (``posture kb build --task``)
 #: ``up_axis`` overrides the reader's guess; ``units`` states the capture's length unit (mm, cm, m);
-#: ``seated`` = all declares every frame seated (no legs measured)
-TEXT_COLUMNS = ("trial", "task", "up_axis", "units", "seated")
+#: ``seated`` = all declares every frame seated (no legs measured); ``girdle`` = auto, on or off (the
+#: shoulder girdle, ``posture process --girdle``)
+TEXT_COLUMNS = ("trial", "task", "up_axis", "units", "seated", "girdle")
+
 SUMMARY_FILE = "batch_summary.csv"
 LOCK_FILE = ".batch.lock"
 SUMMARY_COLUMNS = ("trial", "row", "subject", "capture", "run", "status", "status_reasons", "notes", "runtime_s",
@@ -87,6 +89,7 @@ class Trial:
     up_axis: str = ""
     units: str = ""
     seated: str = ""
+    girdle: str = ""
     notes: tuple[str, ...] = ()
     duplicate_of: int | None = None
 
@@ -203,6 +206,9 @@ def _trial_of_row(base: Path, manifest: Path, line: int, header: list[str], cell
                    "Quote a cell that contains a comma, or remove the extra cells.")
     elif not capture_text:
         problem = f"{where}: the capture cell is empty. Give the capture file's path."
+    elif _cell(row.get("girdle")).lower() not in GIRDLE_CHOICES:
+        problem = (f"{where}: girdle={_cell(row.get('girdle'))!r} is not a choice. Write auto, on or off "
+                   "(or leave the cell empty for auto).")
     elif trial_text and (trial_text.startswith(".") or any(c in trial_text for c in '/\\:*?"<>|')):
         problem = (f"{where}: trial {trial_text!r} is not a folder name. Use letters, digits, '-' and '_' "
                    "(or leave the cell empty for the capture file's name).")
@@ -219,7 +225,7 @@ def _trial_of_row(base: Path, manifest: Path, line: int, header: list[str], cell
     return Trial(name=trial_text or Path(capture_text).stem or f"row{line}", row=line, capture=capture, subject=subject,
                  static=extra["static"], grf=extra["grf"], problem=problem, subject_name=subject_name,
                  task=_cell(row.get("task")), up_axis=_cell(row.get("up_axis")), units=_cell(row.get("units")),
-                 seated=_cell(row.get("seated")),
+                 seated=_cell(row.get("seated")), girdle=_cell(row.get("girdle")).lower(),
                  notes=notes)
 
 
@@ -275,6 +281,7 @@ def fingerprint(trial: Trial, options: Mapping[str, Any]) -> dict[str, Any]:
         "up_axis": trial.up_axis,
         "seated": trial.seated,
         **({"units": trial.units} if trial.units else {}),  # only when given: earlier results keep their fingerprint
+        **({"girdle": trial.girdle} if trial.girdle not in ("", "auto") else {}),  # likewise
         "options": {k: options[k] for k in sorted(options)},
         **({"gate_sha256": file_sha256(gate)} if gate else {}),
     }

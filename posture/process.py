@@ -333,7 +333,8 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
     result = analyse_trial(capture, skeleton, grf=grf, seated=seated, reference_seat=reference_seat, task=task,
                            cutoff_hz=cutoff_hz, wheel=wheel, comfort_source=comfort_source, package=package,
                            gate=criteria)
-    result = result.with_summary(static=static_block, runtime_s=round(time.perf_counter() - t0, 3))
+    result = result.with_summary(static=static_block, girdle=skeleton.has_girdle,
+                                 runtime_s=round(time.perf_counter() - t0, 3))
     return write_results(result, out_dir)
 
 
@@ -359,6 +360,9 @@ def warm_up() -> None:
 
 def process_manifest_trial(trial, trial_dir: str | os.PathLike, **options: Any) -> Mapping[str, Any]:
     """The batch runner's default trial function: one manifest row through :func:`process_trial`."""
+    from skeletons.types import GIRDLE_CHOICES
+
     options = {"subjects_dir": Path(trial_dir).parent / SUBJECTS_FOLDER, "task": trial.task or None,
-               "up_axis": trial.up_axis or None, "units": trial.units or None, "seated": trial.seated or "auto", **options}
+               "up_axis": trial.up_axis or None, "units": trial.units or None, "seated": trial.seated or "auto",
+               "girdle": GIRDLE_CHOICES[trial.girdle], **options}
     return process_trial(trial.capture, trial.subject, static=trial.static, grf=trial.grf, out_dir=trial_dir, **options)

@@ -103,6 +103,12 @@ def check_sex(sex: str, *, where: str = "subject") -> Sex:
     return _SEX_ALIASES[s]  # type: ignore[return-value]
 
 
+#: the shoulder girdle as a user writes it (``posture process --girdle``, a manifest's ``girdle`` cell; empty =
+#: auto) and what ``skeleton_for(girdle=)`` takes: None = when the static trial, else the capture, has
+#: scapula clusters; True = always; False = never
+GIRDLE_CHOICES = {"": None, "auto": None, "on": True, "off": False}
+
+
 def sex_note(sex: str) -> str | None:
     """What :func:`check_sex` made of an abbreviation (``"sex 'M' read as 'male'"``), None when exact."""
     s = str(sex).strip()

@@ -234,6 +234,15 @@ def test_pool_workers_use_one_blas_thread_each(tmp_path):
         assert read_summary(tmp_path / "out" / t.name)["blas_threads"] == 1
 
 
+def test_manifest_girdle_column_takes_auto_on_off_and_refuses_anything_else(tmp_path):
+    p = tmp_path / "m.csv"
+    p.write_text("capture,subject,stature_m,mass_kg,sex,girdle\na.trc,S1,1.7,70,f,On\nb.trc,S2,1.7,70,f,\n"
+                 "c.trc,S3,1.7,70,f,off\nd.trc,S4,1.7,70,f,yes\n")
+    on, empty, off, bad = read_manifest(p)
+    assert [t.girdle for t in (on, empty, off)] == ["on", "", "off"] and not any(t.problem for t in (on, empty, off))
+    assert bad.problem == "m.csv row 5: girdle='yes' is not a choice. Write auto, on or off (or leave the cell empty for auto)."
+
+
 def test_manifest_task_column_reaches_the_trial(tmp_path):
     manifest = make_manifest(tmp_path, n_good=2, bad=False)
     table = pd.read_csv(manifest)

@@ -230,3 +230,26 @@ def test_only_a_capture_without_pelvis_markers_has_an_unseen_pelvis_rotation(mon
                                     filled=None if capture.filled is None else capture.filled[:30])
         fit(short, build_skeleton(SUBJECT))
         assert seen and all(s.tolist() == expected for s in seen), (capture.source, seen)
+
+
+@pytest.mark.slow
+def test_a_manifest_row_chooses_the_girdle_and_summary_json_says_which(tmp_path) -> None:
+    """The racing static trial as a capture (it has scapula clusters): an empty ``girdle`` cell is auto
+    (on), ``off`` turns it off; summary.json's ``girdle`` and the fingerprint follow the cell."""
+    import json
+
+    from posture.batch import fingerprint, read_manifest, run_batch
+
+    manifest = tmp_path / "m.csv"
+    capture = KTK / "kinematics_racing_static.c3d"
+    manifest.write_text("capture,subject,stature_m,mass_kg,sex,trial,girdle,seated\n"
+                        f"{capture},S1,1.75,70,male,auto_row,,all\n{capture},S2,1.75,70,male,off_row,off,all\n")
+    trials = read_manifest(manifest)
+    assert "girdle" not in fingerprint(trials[0], {}) and fingerprint(trials[1], {})["girdle"] == "off"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        table = run_batch(trials, tmp_path / "out", progress=False)
+    assert list(table["run"]) == ["done", "done"], table.to_dict("records")
+    girdle = {name: json.loads((tmp_path / "out" / name / "summary.json").read_text())["girdle"]
+              for name in ("auto_row", "off_row")}
+    assert girdle == {"auto_row": True, "off_row": False}

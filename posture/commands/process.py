@@ -48,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
     from skeletons.types import Subject
 
     subject = Subject(args.stature, args.mass, args.sex, name=args.name or args.capture.stem)  # fail fast
+    from skeletons.types import GIRDLE_CHOICES
     from posture.process import process_trial, warm_up
 
     warm_up()  # imports, the IK kernel, the imported objects out of the collector's passes
@@ -55,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     s = process_trial(args.capture, subject, static=args.static, grf=args.grf, out_dir=args.out,
                       cutoff_hz=args.cutoff_hz, wheel=args.wheel, task=args.task, reference_seat=args.reference_seat,
                       up_axis=args.up_axis, units=args.units, seated=args.seated, package=args.package, gate=args.gate,
-                      girdle={"auto": None, "on": True, "off": False}[args.girdle])
+                      girdle=GIRDLE_CHOICES[args.girdle])
     med = s["angles_seated_median_deg"]
     shown = ", ".join(f"{k} {med[k]:.1f}" for k in ("trunk_inclination", "trunk_thigh_l", "knee_l", "knee_r")
                       if med.get(k) is not None)
