@@ -87,3 +87,27 @@ def test_one_part_is_refused():
     with pytest.raises(GapError, match="only one held-out part"):
         Problem(p.domain, p.metric, p.sigma, np.zeros(len(X), int), p.place, p.places, p.base, p.candidates,
                 p.discrepancy_basis, 0.3)
+
+
+def test_an_effect_fitted_onto_a_bound_of_its_range_is_flagged():
+    import numpy as np
+
+    from posture.gap.problem import Candidate, Fitted
+    from posture.gap.verdict import _at_bound
+
+    base = Candidate("base_refit", ("a",), np.zeros(1), np.array([-1.0]), np.array([1.0]), lambda x: x)
+    eff = Candidate("cushion", ("a", "k", "m"), np.zeros(3), np.array([-1.0, 4.0, 0.05]), np.array([1.0, 6.5, 12.0]),
+                    lambda x: x)
+
+    class P:  # only what _at_bound reads
+        candidates = (eff,)
+
+    P.base = base
+
+    def fitted(k, m):
+        return Fitted("cushion", 0.0, 0.0, 0.0, (0.0, 0.0), 0.0, {"a": 1.0, "k": k, "m": m})
+
+    assert _at_bound(P, fitted(5.0, 3.0)) == []  # the base's own parameter on its bound does not count
+    assert _at_bound(P, fitted(6.5, 3.0)) == ["k"]
+    assert _at_bound(P, fitted(6.49, 0.05)) == ["k", "m"]  # within 0.5 % of the range
+    assert _at_bound(P, fitted(6.4, 0.2)) == []

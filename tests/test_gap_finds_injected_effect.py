@@ -34,6 +34,18 @@ def test_a_misspecified_base_with_nothing_injected_names_nothing(family):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("seed", [5003, 5034])
+def test_a_one_mass_body_with_nothing_injected_is_not_called_a_cushion(seed):
+    """Fairley & Griffin's 1-DOF apparent mass (recalled parameters) with nothing injected: the refitted
+    5-DOF base misses it, and the cushion candidate closes most of that gap only as a rigid 10 kg mass
+    (its stiffness and damping fitted onto their upper bounds). An effect fitted onto a bound is not
+    named (posture.gap.verdict._at_bound): before that rule both seeds named 'cushion', 'complete'."""
+    null = run_case(None, seed, family="fg1989")
+    assert null["verdict_effect"] == "none" and null["false_alarm"] is False
+    assert null["leader"] == "cushion" and null["closure"] > 0.5  # it still fits best: only the verdict changed
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 2])
 def test_head_alone_absorbs_a_backrest_and_names_the_next_measurement(seed):
     head = run_case("backrest", seed, outputs=("head_z",), n_freq=12)

@@ -16,7 +16,10 @@ An effect is named when
 2. it beats the refitted base: held-out mean squared z-score lower by ``MARGIN_Z2`` and chi-square
    by ``MIN_CHI2_GAIN``, in at least ``BEATS_BASE`` of the bootstrap replicas, with a lower AICc
    (effective degrees of freedom) and at least ``MIN_EXPLAINED_SHARE`` of the closable gap;
-3. it explains the gap where it acts: ``local_share >= LOCAL_SHARE_MIN``, or its held-out error
+3. its own parameters lie inside their ranges (``_at_bound``): an effect fitted onto a bound is
+   being used as something else (a "cushion" as stiff as its stiffest bound is a rigid mass under
+   the body, not a compliant cushion), so it is not the cause;
+3b. it explains the gap where it acts: ``local_share >= LOCAL_SHARE_MIN``, or its held-out error
    there is within the noise of the discrepancy's (mean z^2 within ``MARGIN_Z2``). An effect that
    removes part of a gap of another kind (a cushion absorbing a misspecified body) fails here;
 4. no other effect passing 1-3 fits the held-out data as well (``TIE_Z2``, or it wins in
@@ -51,6 +54,8 @@ LOCAL_SHARE_MIN = 0.75
 TIE_Z2 = 0.05
 #: ... nor when the second beats the first in this share of the bootstrap replicas
 TIE_FRACTION = 0.25
+#: an effect's own parameter within this share of its range from a bound is "at the bound"
+AT_BOUND = 0.005
 #: places listed for the unexplained part
 UNEXPLAINED_PLACES = 5
 #: an unexplained share below this is not given places in words (they would be the noise's)
@@ -183,7 +188,8 @@ def _verdict(problem: Problem, ranking: list[Fitted], fits, full, z2, e2_boot, l
                 and f.beats_base >= BEATS_BASE and f.criterion < base.criterion
                 and f.explained_share >= MIN_EXPLAINED_SHARE)
 
-    strong = [f for f in named if beats(f)]
+    bounded = {f.effect: _at_bound(problem, f) for f in named}
+    strong = [f for f in named if beats(f) and not bounded[f.effect]]
     eligible = [f for f in strong if local[f.effect][0]]
     low = not eligible and not problem.noise_known and bool(strong)
     if low:
@@ -206,7 +212,7 @@ def _verdict(problem: Problem, ranking: list[Fitted], fits, full, z2, e2_boot, l
         rivals = [f.effect for f in named if z2[f.effect] < z2[BASE] + MARGIN_Z2]
         measurement = next_measurement(problem, fits, BASE, rivals) if rivals else None
         out.update(identifiable=measurement is None, next_measurement=measurement,
-                   reason=_why_not(leader, beats(leader), overall, local)
+                   reason=_why_not(leader, beats(leader), overall, local, bounded[leader.effect])
                    + (f"; {', '.join(rivals)} fit no worse than the refitted base and '{measurement}' would "
                       "separate them" if measurement else ""))
         return out
@@ -241,7 +247,26 @@ def _leader(f: Fitted, overall, local) -> dict[str, Any]:
             "of_discrepancy": overall[f.effect][1], "local_share": local[f.effect][1]}
 
 
-def _why_not(f: Fitted, beats: bool, overall, local) -> str:
+def _at_bound(problem: Problem, f: Fitted) -> list[str]:
+    """The effect's own parameters (not the base's) that its fit left on a bound of their range."""
+    cand = next((c for c in problem.candidates if c.name == f.effect and c.place == f.place), None)
+    if cand is None:
+        return []
+    own = len(problem.base.param_names)
+    out = []
+    for name, lo, hi in zip(cand.param_names[own:], cand.lower[own:], cand.upper[own:]):
+        value = f.params.get(name)
+        if value is None or not np.isscalar(value) or not np.isfinite(hi - lo):
+            continue
+        if min(value - lo, hi - value) <= AT_BOUND * (hi - lo):
+            out.append(name)
+    return out
+
+
+def _why_not(f: Fitted, beats: bool, overall, local, bounded: list[str] | None = None) -> str:
+    if beats and bounded:
+        return (f"{f.effect} fits the gap only with {', '.join(bounded)} on the bound of its range: the data ask "
+                "for something other than this effect, so it is not named")
     if not beats:
         return "no effect beats the refitted base model on held-out data beyond the noise"
     return (f"{f.effect} explains {100 * f.explained_share:.0f} % of the closable gap ({100 * overall[f.effect][1]:.0f} % "
