@@ -254,6 +254,9 @@ def unseen_root_axes(skeleton: Skeleton, ms: MarkerSet, q: np.ndarray, present: 
     """(3,) bool: the root's rotations (about its own axes) that the present markers do not see,
     because joints can turn against them with no marker moving (an upper-body capture: no pelvis
     or leg markers, the trunk joints unwinding the pelvis)."""
+    on_root = ms.offset[present & (ms.joint == 1)]
+    if len(on_root) >= 3 and np.linalg.matrix_rank(on_root[1:] - on_root[0], tol=1e-3) >= 2:
+        return np.zeros(3, bool)  # three pelvis markers, not in a line, see each of its rotations
     null = _null_space(skeleton, ms, q, present, with_root=True)
     if not null.size:
         return np.zeros(3, bool)

@@ -368,9 +368,6 @@ def _root_offset(Rroot, Rtarget, out):
 @njit(cache=True)
 def _root_prior_cost(Rroot, Rtarget, prior, r0):
     """Cost of the root's rotation away from ``Rtarget`` (weights^2 ``prior[3:6]``); r0 gets the offset."""
-    if prior[3] == 0.0 and prior[4] == 0.0 and prior[5] == 0.0:
-        r0[:] = 0.0
-        return 0.0
     _root_offset(Rroot, Rtarget, r0)
     return prior[3] * r0[0] * r0[0] + prior[4] * r0[1] * r0[1] + prior[5] * r0[2] * r0[2]
 
@@ -418,17 +415,20 @@ def _solve(q, X, present, parent, Rpl, tpl, axis, lower, upper, dof_parent, supp
     qr = q[7:].copy()
     q0r = q0[7:]
     qrt = np.empty(nr)
+    use_root = prior[3] > 0.0 or prior[4] > 0.0 or prior[5] > 0.0  # the root's rotation pulled (unseen)
     Rtarget = np.empty((3, 3))
-    _quat_to_matrix(q0[3], q0[4], q0[5], q0[6], Rtarget)
-    r0 = np.empty(3)
-    r0t = np.empty(3)
+    r0 = np.zeros(3)
+    r0t = np.zeros(3)
+    if use_root:
+        _quat_to_matrix(q0[3], q0[4], q0[5], q0[6], Rtarget)
     for r in range(nr):
         qr[r] = min(max(qr[r], lower[r]), upper[r])
     _root_from_q(q, Rroot, proot)
     _kinematics(Rroot, proot, qr, parent, Rpl, tpl, axis, R, p, W)
     _marker_positions(R, p, mbody, moff, P)
-    cost = (_cost(P, X, present, loss, scale, res, w) + _prior_cost(qr, q0r, prior)
-            + _root_prior_cost(Rroot, Rtarget, prior, r0))
+    cost = _cost(P, X, present, loss, scale, res, w) + _prior_cost(qr, q0r, prior)
+    if use_root:
+        cost += _root_prior_cost(Rroot, Rtarget, prior, r0)
     lam = _LAMBDA_START
     converged = False
     it = 0
@@ -439,9 +439,10 @@ def _solve(q, X, present, parent, Rpl, tpl, axis, lower, upper, dof_parent, supp
             k = 6 + r
             H[k, k] += prior[k]
             g[k] -= prior[k] * (qr[r] - q0r[r])
-        for i in range(3):  # the root's rotation: log(Rt^T R exp(dw)) ~ r0 + dw
-            H[3 + i, 3 + i] += prior[3 + i]
-            g[3 + i] -= prior[3 + i] * r0[i]
+        if use_root:
+            for i in range(3):  # the root's rotation: log(Rt^T R exp(dw)) ~ r0 + dw
+                H[3 + i, 3 + i] += prior[3 + i]
+                g[3 + i] -= prior[3 + i] * r0[i]
         accepted = False
         while not accepted:
             for a in range(nv):
@@ -460,8 +461,9 @@ def _solve(q, X, present, parent, Rpl, tpl, axis, lower, upper, dof_parent, supp
             _root_step(Rroot, proot, dq, Rr2, pr2)
             _kinematics(Rr2, pr2, qrt, parent, Rpl, tpl, axis, Rt, pt, Wt)
             _marker_positions(Rt, pt, mbody, moff, Pt)
-            cost_t = (_cost(Pt, X, present, loss, scale, rt, wt) + _prior_cost(qrt, q0r, prior)
-                      + _root_prior_cost(Rr2, Rtarget, prior, r0t))
+            cost_t = _cost(Pt, X, present, loss, scale, rt, wt) + _prior_cost(qrt, q0r, prior)
+            if use_root:
+                cost_t += _root_prior_cost(Rr2, Rtarget, prior, r0t)
             if cost_t <= cost:
                 accepted = True
                 moved = 0.0
