@@ -113,3 +113,25 @@ def test_the_model_of_a_results_folder_is_the_one_coordinates_mot_belongs_to(han
     where = [dict(re.findall(r'<Marker name="([^"]+)">.*?<location>([^<]+)</location>', t, re.S)) for t in (direct, fitted)]
     moved = [m for m in names[0] if not np.allclose(np.fromstring(where[0][m], sep=" "), np.fromstring(where[1][m], sep=" "))]
     assert moved, "the registration on the motion moved no marker"
+
+
+def test_the_references_subtalar_swing_is_not_in_the_foot_markers():
+    """Why 'every coordinate r >= 0.99 with STS1_ik.mot' is not a fair target for the small coordinates:
+    AddBiomechanics' left subtalar swings by about 50 degrees (5th to 95th percentile) between sitting
+    and standing, yet the left foot's own markers turn far less in the frontal plane: the line from the
+    5th metatarsal head to the toe marker, 5.7 cm medial of it, tilts by 12 degrees over the trial (its
+    height difference 2.4-3.6 cm). The reference's subtalar takes the shank's axial turn, which its 1-DOF
+    knee cannot; our fit does not, and the two correlate 0.66 there. A check of the reference's data,
+    not of this project's code."""
+    from posture.io import read_capture
+
+    addb = read_mot(AB_IK)
+    swing = np.degrees(np.percentile(addb["subtalar_angle_l"], 95) - np.percentile(addb["subtalar_angle_l"], 5))
+    assert swing > 40.0
+    cap = read_capture(STS1)
+    labels = list(cap.labels)
+    toe, mt5, heel = (cap.positions_m[:, labels.index(n)] for n in ("LTOE", "LMT5", "LHEE"))
+    forward = (toe - heel)[:, :2] / np.linalg.norm((toe - heel)[:, :2], axis=1)[:, None]
+    across = np.abs(np.sum((toe - mt5)[:, :2] * np.stack([-forward[:, 1], forward[:, 0]], axis=1), axis=1))
+    tilt = np.degrees(np.arctan2(toe[:, 2] - mt5[:, 2], across))
+    assert np.percentile(tilt, 95) - np.percentile(tilt, 5) < 15.0 < swing / 2
