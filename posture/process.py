@@ -287,8 +287,9 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
     gate : the quality gate's limits: a ``GateCriteria`` or the path of a gate table
         (``posture.quality.GateCriteria.from_file``); default the bundled one.
     girdle : give the arms a shoulder girdle (True: scapulae turning about the sternoclavicular joints,
-        carrying the acromion markers), never (False), or (None) when the static trial, else the
-        capture, has scapula cluster markers (``posture.scale.needs_girdle``).
+        carrying the acromion markers), never (False), or (None) when the capture's acromion markers
+        move against its thorax markers (``posture.scale.acromion_moves``: arms overhead) or the static
+        trial, else the capture, has scapula cluster markers (``posture.scale.needs_girdle``).
     grf, cutoff_hz, wheel, comfort_source, seated, reference_seat, task, package : as ``analyse_trial``.
 
     Returns
@@ -309,7 +310,7 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
     (803, 'summary.json')
     """
     from .io import read_capture
-    from .scale import needs_girdle, personalisation_cache, skeleton_for
+    from .scale import acromion_moves, needs_girdle, personalisation_cache, skeleton_for
 
     t0 = time.perf_counter()
     check_out_folder(out_dir)
@@ -323,12 +324,14 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
 
         package = load_package(package)  # fail before the fit
     capture = read_capture(capture_path, up_axis=up_axis, units=units)
+    if girdle is None and acromion_moves(capture.labels, capture.positions_m):
+        girdle = True  # the motion shows the shoulder girdle moving, whatever the static trial shows
+    elif girdle is None and static is None:  # no static trial to decide from: the motion's markers decide
+        girdle = needs_girdle(capture.labels)
     static_block = _file_block(static)
     if static_block is not None:
         cache = personalisation_cache(subject, static_block["sha256"], subjects_dir, girdle=girdle)
         static_block["personalisation"] = "reused" if cache is not None and cache.is_file() else "fitted"
-    if girdle is None and static is None:  # no static trial to decide from: the motion's markers decide
-        girdle = needs_girdle(capture.labels)
     skeleton = skeleton_for(subject, static=static, up_axis=up_axis, cache_dir=subjects_dir, girdle=girdle)
     result = analyse_trial(capture, skeleton, grf=grf, seated=seated, reference_seat=reference_seat, task=task,
                            cutoff_hz=cutoff_hz, wheel=wheel, comfort_source=comfort_source, package=package,

@@ -131,10 +131,39 @@ def _girdle_at_zero(q: np.ndarray, skeleton: Skeleton, girdle: Skeleton) -> np.n
     return out
 
 
-def needs_girdle(labels) -> bool:
-    """Whether a capture's markers sit on the scapulae (the registry's ``scapula`` clusters, e.g. Kinetics
-    Toolkit's ScapulaL1-3): then the skeleton needs the shoulder girdle to follow them."""
-    return any(seg in GIRDLE_SEGMENTS for seg in registry_segments(labels, SEGMENTS + GIRDLE_SEGMENTS).values())
+def needs_girdle(labels, positions_m: np.ndarray | None = None) -> bool:
+    """Whether the skeleton needs the shoulder girdle to follow a capture's markers: they sit on the
+    scapulae (the registry's ``scapula`` clusters, e.g. Kinetics Toolkit's ScapulaL1-3), or (with the
+    capture's (T, M, 3) ``positions_m``) its acromion markers move against the thorax's (``acromion_moves``)."""
+    if any(seg in GIRDLE_SEGMENTS for seg in registry_segments(labels, SEGMENTS + GIRDLE_SEGMENTS).values()):
+        return True
+    return positions_m is not None and acromion_moves(labels, positions_m)
+
+
+#: an acromion marker moves with the scapula, not the thorax, when its distances to the thorax's own
+#: markers spread (5th to 95th percentile) by more than this, median over the pairs, m. Over the bundled
+#: captures: the tennis serve 6.1 cm (arms overhead); every other capture 2.4 cm or less (walking,
+#: sit-to-stand, statics: 0.1-2.4 cm), skin motion included
+ACROMION_SPREAD_M = 0.04
+
+
+def acromion_moves(labels, positions_m: np.ndarray) -> bool:
+    """Whether the capture's acromion markers (``LSHO``, ``RSHO`` or their aliases) move against its
+    thorax markers (C7, CLAV, STRN, T10...) by more than ``ACROMION_SPREAD_M``: a shoulder girdle that the
+    skeleton without one would have to follow by twisting the trunk."""
+    from skeletons import markers as registry
+
+    labels = list(labels)
+    thorax = [i for i, l in enumerate(labels) if registry_segments([l]).get(l) == "thorax"]
+    acromion = [i for i, l in enumerate(labels) if (l if l in ("LSHO", "RSHO") else registry.canonical_name(l)) in ("LSHO", "RSHO")]
+    spreads = []
+    for a in acromion:
+        for t in thorax:
+            d = np.linalg.norm(positions_m[:, a] - positions_m[:, t], axis=1)
+            d = d[np.isfinite(d)]
+            if d.size >= 10:
+                spreads.append(float(np.percentile(d, 95) - np.percentile(d, 5)))
+    return bool(spreads) and float(np.median(spreads)) > ACROMION_SPREAD_M
 
 
 def _fit_scale(skeleton: Skeleton, known: list[str], target: np.ndarray) -> np.ndarray:

@@ -253,3 +253,30 @@ def test_a_manifest_row_chooses_the_girdle_and_summary_json_says_which(tmp_path)
     girdle = {name: json.loads((tmp_path / "out" / name / "summary.json").read_text())["girdle"]
               for name in ("auto_row", "off_row")}
     assert girdle == {"auto_row": True, "off_row": False}
+
+
+@pytest.mark.slow
+def test_auto_turns_the_girdle_on_where_the_acromion_markers_move_against_the_thorax() -> None:
+    """``acromion_moves``: the tennis serve's acromion markers move 6.1 cm (median spread) against its
+    thorax markers; walking, sit-to-stand and static captures 2.4 cm or less. Only the serve is caught."""
+    from posture.scale import acromion_moves
+
+    files = {"tennis": KTK / "kinematics_tennis_serve.c3d",
+             "sit-to-stand": MOCAP / "nimblephysics/data/grf/Subject4/MarkerData/STS1.trc",
+             "walking": MOCAP / "BTKData/Input/C3DSamples/PiG/PiG_Motion-FlatFoot-Full.c3d",
+             "static": MOCAP / "BTKData/Input/C3DSamples/PiG/PiG_Calibration-FlatFoot-Full.c3d"}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        moved = {k: acromion_moves(c.labels, c.positions_m) for k, c in ((k, read_capture(f)) for k, f in files.items())}
+    assert moved == {"tennis": True, "sit-to-stand": False, "walking": False, "static": False}
+
+
+@pytest.mark.slow
+def test_posture_process_auto_gives_the_tennis_serve_its_girdle(tmp_path) -> None:
+    from posture.process import process_trial
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = process_trial(KTK / "kinematics_tennis_serve.c3d", SUBJECT, out_dir=tmp_path / "serve")
+    # measured: 1.47 cm RMS with the girdle (2.19 without)
+    assert s["girdle"] is True and s["marker_rms_m"] < 0.016

@@ -28,8 +28,9 @@ MANIFEST_HELP = """manifest columns (CSV, one row per trial; header names as her
   units      optional  the capture's length unit (mm, cm, m) when its file states none or a wrong one
   seated     optional  'all' when every frame is seated (no legs measured); default 'auto'
                        detects the seated frames
-  girdle     optional  shoulder girdle: auto (default: when the static trial, else the capture,
-                       has scapula clusters), on or off; summary.json 'girdle' says which
+  girdle     optional  shoulder girdle: auto (default: when the capture's acromion markers move
+                       against its thorax's, or the static trial, else the capture, has scapula
+                       clusters), on or off; summary.json 'girdle' says which
 relative paths are resolved against the manifest's folder; an empty cell means not given.
 example:
   capture,subject,stature_m,mass_kg,sex,static,task

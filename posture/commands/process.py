@@ -39,8 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="quality-gate limits (criterion,value rows over data/reference/quality_gate.csv; docs/quality.md)")
     parser.add_argument("--girdle", choices=("auto", "on", "off"), default="auto",
                         help="shoulder girdle (scapulae turning about the sternoclavicular joints, carrying the "
-                             "acromion markers): auto = when the static trial, else the capture, has scapula "
-                             "cluster markers; 'on' for overhead or sports motions (docs/quality.md)")
+                             "acromion markers): auto = when the capture's acromion markers move against its "
+                             "thorax markers (arms overhead) or the static trial, else the capture, has scapula "
+                             "cluster markers (docs/quality.md)")
     parser.add_argument("--out", type=Path, required=True, help="results folder of the trial")
 
 
