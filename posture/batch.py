@@ -48,7 +48,7 @@ from skeletons.types import GIRDLE_CHOICES, Subject, sex_note
 
 from . import results
 from .atomic import write_csv
-from .hashing import file_sha256
+from .hashing import code_sha256, file_sha256
 
 __all__ = ["REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "SUMMARY_COLUMNS", "SUMMARY_FILE", "LOCK_FILE", "Trial",
            "read_manifest", "bundled_trial", "fingerprint", "is_finished", "run_trial", "run_batch"]
@@ -284,6 +284,7 @@ def fingerprint(trial: Trial, options: Mapping[str, Any]) -> dict[str, Any]:
         **({"girdle": trial.girdle} if trial.girdle not in ("", "auto") else {}),  # likewise
         "options": {k: options[k] for k in sorted(options)},
         **({"gate_sha256": file_sha256(gate)} if gate else {}),
+        "code_sha256": code_sha256(),
     }
 
 
@@ -294,8 +295,11 @@ def _resume_problems(trial_dir: Path, inputs: Mapping[str, Any]) -> list[str]:
     recorded = results.read_inputs(trial_dir)
     if recorded is None:
         return ["no record of its inputs"]
-    if recorded != json.loads(json.dumps(inputs)):
-        return ["its inputs changed"]
+    inputs = json.loads(json.dumps(inputs))
+    if recorded != inputs:
+        other = {k for k in set(recorded) | set(inputs) if recorded.get(k) != inputs.get(k)}
+        return ["made by other code (posture was upgraded or changed since)" if other == {"code_sha256"}
+                else "its inputs changed"]
     return results.verify_outputs(trial_dir)
 
 

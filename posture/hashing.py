@@ -5,7 +5,7 @@ import hashlib
 import os
 from pathlib import Path
 
-__all__ = ["file_sha256"]
+__all__ = ["file_sha256", "code_sha256"]
 
 
 def file_sha256(path: str | os.PathLike | None) -> str | None:
@@ -17,3 +17,22 @@ def file_sha256(path: str | os.PathLike | None) -> str | None:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+_CODE: dict[str, str] = {}
+
+
+def code_sha256() -> str:
+    """sha256 over the source of the ``posture`` and ``skeletons`` packages as installed (each ``.py``
+    file's path and bytes, in path order): a results folder made by other code than this, an upgrade
+    or a development checkout at another commit, is not kept by ``posture batch --resume``. Computed
+    once per process."""
+    if "sha" not in _CODE:
+        h = hashlib.sha256()
+        root = Path(__file__).resolve().parent.parent
+        for package in ("posture", "skeletons"):
+            for path in sorted((root / package).rglob("*.py")):
+                h.update(str(path.relative_to(root)).encode())
+                h.update(path.read_bytes())
+        _CODE["sha"] = h.hexdigest()
+    return _CODE["sha"]

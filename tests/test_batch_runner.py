@@ -173,6 +173,23 @@ def test_resume_skips_finished_and_redoes_changed_inputs(digest, tmp_path):
 
 
 @pytest.mark.slow
+def test_resume_redoes_results_made_by_other_code(tmp_path, monkeypatch):
+    """A results folder records the hash of the code that made it (posture.hashing.code_sha256): after an
+    upgrade, or at another commit, --resume redoes the trial and says why."""
+    import posture.batch as batch
+
+    trials = read_manifest(make_manifest(tmp_path, n_good=2, bad=False))
+    out = tmp_path / "out"
+    run_batch(trials, out, count_trial, progress=False)
+    table = run_batch(trials, out, count_trial, resume=True, progress=False)
+    assert list(table["run"]) == ["kept", "kept"]
+    monkeypatch.setattr(batch, "code_sha256", lambda: "0" * 64)
+    table = run_batch(trials, out, count_trial, resume=True, progress=False)
+    assert list(table["run"]) == ["done", "done"]
+    assert all("redone: made by other code (posture was upgraded or changed since)" in n for n in table["notes"])
+
+
+@pytest.mark.slow
 def test_kill_mid_run_then_resume_gives_identical_results(digest, kill_when_exists, tmp_path):
     manifest = make_manifest(tmp_path, n_good=4, bad=False)
     reference = tmp_path / "reference"

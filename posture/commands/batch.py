@@ -46,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=1,
                         help=f"parallel worker processes (this machine has {os.cpu_count()} cores; default 1)")
     parser.add_argument("--resume", action="store_true",
-                        help="skip trials already finished with the same inputs (summary.json present, hashes match)")
+                        help="skip trials already finished with the same inputs and code (summary.json present, hashes match)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on a Dask distributed cluster, e.g. tcp://host:8786 (instead of --workers)")
     parser.add_argument("--reference-seat", type=Path, metavar="CSV",
