@@ -367,6 +367,9 @@ class SupportSolver:
         pan = self.surface == "pan"
         ischial = pan & np.array([n.contact.startswith("seat_") for n in nodes])
         self._tuberosity = np.array([n.role == "tuberosity" for n in nodes], bool)
+        self._pan_normal = _unit(seat.pan.normal)
+        #: the gate's height along the pan's normal: the plane plus PAN_GATE_M
+        self._pan_gate = float(np.asarray(seat.pan.point_m, float) @ self._pan_normal) + PAN_GATE_M
         # springs: IT_LOAD_SHARE of body weight on one side's ischial nodes compresses them by IT_COMPRESSION_M
         # (tissue on a rigid seat, exponent 1.5), or sinks them FOAM_SINK_M into a cushion (linear)
         per_side = len(ISCHIAL_NODES_M)
@@ -418,9 +421,8 @@ class SupportSolver:
     def _at_pan(self, points: np.ndarray) -> bool:
         """Whether the buttocks are at the pan: the lowest unloaded skin point under the tuberosities
         less than ``PAN_GATE_M`` above the pan's plane (``points`` the nodes' bone positions)."""
-        n = _unit(self.seat.pan.normal)
-        skin = points[self._tuberosity] @ n - self._tissue[self._tuberosity]
-        return bool(skin.min() <= float(np.asarray(self.seat.pan.point_m, float) @ n) + PAN_GATE_M)
+        skin = points[self._tuberosity] @ self._pan_normal - self._tissue[self._tuberosity]
+        return bool(skin.min() <= self._pan_gate)
 
     def solve(self, model: pin.Model, data: pin.Data, q: np.ndarray, h: np.ndarray, *,
               surfaces: Mapping[str, bool] | None = None, loads: Mapping[str, float] | None = None,

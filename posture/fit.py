@@ -314,8 +314,9 @@ def fit_frames(skeleton: Skeleton, ms: MarkerSet, X: np.ndarray, *, robust: str 
         q, _, _ = solver.initial(X[first], present[first])
     else:
         q = q_start.copy()
+    seen = present[enough].mean(axis=0) >= 0.5  # the markers of most frames with data
     if held is None:
-        held = held_coordinates(skeleton, ms, q, present[enough].mean(axis=0) >= 0.5)  # over frames with data
+        held = held_coordinates(skeleton, ms, q, seen)
     in_null, _ = held
     prior[:] = _prior(in_null, prior_weight)
     if in_null.any():  # settle the held coordinates on their prior before tracking
@@ -324,8 +325,7 @@ def fit_frames(skeleton: Skeleton, ms: MarkerSet, X: np.ndarray, *, robust: str 
     temporal[:6] = 0.0
     # a root rotation no marker sees (no pelvis or leg markers) keeps the previous frame's: left free, the
     # constant-velocity guess of the next frame carries its spin on (the trunk joints unwind it)
-    temporal[3:6] = np.where(unseen_root_axes(skeleton, ms, q, present[enough].mean(axis=0) >= 0.5),
-                             ROOT_TEMPORAL_WEIGHT**2, 0.0)
+    temporal[3:6] = np.where(unseen_root_axes(skeleton, ms, q, seen), ROOT_TEMPORAL_WEIGHT**2, 0.0)
     Q, R, conv, _ = solver.sequence(q, X, present, enough, temporal)
     if polish:
         _polish(solver, Q, R, conv, X, present, enough)

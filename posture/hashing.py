@@ -1,6 +1,7 @@
 """Content hashes of input files: what a results folder records and ``posture batch --resume`` compares."""
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 from pathlib import Path
@@ -19,20 +20,16 @@ def file_sha256(path: str | os.PathLike | None) -> str | None:
     return h.hexdigest()
 
 
-_CODE: dict[str, str] = {}
-
-
+@functools.cache
 def code_sha256() -> str:
     """sha256 over the source of the ``posture`` and ``skeletons`` packages as installed (each ``.py``
     file's path and bytes, in path order): a results folder made by other code than this, an upgrade
     or a development checkout at another commit, is not kept by ``posture batch --resume``. Computed
     once per process."""
-    if "sha" not in _CODE:
-        h = hashlib.sha256()
-        root = Path(__file__).resolve().parent.parent
-        for package in ("posture", "skeletons"):
-            for path in sorted((root / package).rglob("*.py")):
-                h.update(str(path.relative_to(root)).encode())
-                h.update(path.read_bytes())
-        _CODE["sha"] = h.hexdigest()
-    return _CODE["sha"]
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent.parent
+    for package in ("posture", "skeletons"):
+        for path in sorted((root / package).rglob("*.py")):
+            h.update(str(path.relative_to(root)).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()

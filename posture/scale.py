@@ -131,13 +131,11 @@ def _girdle_at_zero(q: np.ndarray, skeleton: Skeleton, girdle: Skeleton) -> np.n
     return out
 
 
-def needs_girdle(labels, positions_m: np.ndarray | None = None) -> bool:
-    """Whether the skeleton needs the shoulder girdle to follow a capture's markers: they sit on the
-    scapulae (the registry's ``scapula`` clusters, e.g. Kinetics Toolkit's ScapulaL1-3), or (with the
-    capture's (T, M, 3) ``positions_m``) its acromion markers move against the thorax's (``acromion_moves``)."""
-    if any(seg in GIRDLE_SEGMENTS for seg in registry_segments(labels, SEGMENTS + GIRDLE_SEGMENTS).values()):
-        return True
-    return positions_m is not None and acromion_moves(labels, positions_m)
+def needs_girdle(labels) -> bool:
+    """Whether a capture's markers sit on the scapulae (the registry's ``scapula`` clusters, e.g. Kinetics
+    Toolkit's ScapulaL1-3): then the skeleton needs the shoulder girdle to follow them. A capture whose
+    acromion markers move against its thorax's needs it too (``acromion_moves``, from the positions)."""
+    return any(seg in GIRDLE_SEGMENTS for seg in registry_segments(labels, SEGMENTS + GIRDLE_SEGMENTS).values())
 
 
 #: an acromion marker moves with the scapula, not the thorax, when its distances to the thorax's own
@@ -154,8 +152,9 @@ def acromion_moves(labels, positions_m: np.ndarray) -> bool:
     from skeletons import markers as registry
 
     labels = list(labels)
-    thorax = [i for i, l in enumerate(labels) if registry_segments([l]).get(l) == "thorax"]
-    acromion = [i for i, l in enumerate(labels) if (l if l in ("LSHO", "RSHO") else registry.canonical_name(l)) in ("LSHO", "RSHO")]
+    segments = registry_segments(labels)
+    thorax = [i for i, l in enumerate(labels) if segments.get(l) == "thorax"]
+    acromion = [i for i, l in enumerate(labels) if registry.canonical_name(l) in ("LSHO", "RSHO")]
     spreads = []
     for a in acromion:
         for t in thorax:

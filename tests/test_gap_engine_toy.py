@@ -90,9 +90,7 @@ def test_one_part_is_refused():
 
 
 def test_an_effect_fitted_onto_a_bound_of_its_range_is_flagged():
-    import numpy as np
-
-    from posture.gap.problem import Candidate, Fitted
+    from posture.gap.problem import Fitted
     from posture.gap.verdict import _at_bound
 
     base = Candidate("base_refit", ("a",), np.zeros(1), np.array([-1.0]), np.array([1.0]), lambda x: x)

@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from posture.contacts import PAN_GATE_M, SupportSolver, foot_shape, pan_shape
+from posture.contacts import IT_COMPRESSION_M, PAN_GATE_M, SupportSolver, foot_shape, pan_shape
 from posture.package import bundled_package, package_from_dict
 from posture.predict import predict_posture, static_loads
 from posture.results import FILES, TrialResult, read_results, write_results
@@ -93,8 +93,8 @@ def test_pan_and_feet_share_the_body_weight_by_the_lever_rule_of_their_shapes(sk
     assert sol.forces[pan, 2].sum() + sol.forces[feet, 2].sum() == pytest.approx(weight, rel=1e-9)
 
 
-@pytest.mark.parametrize("rise_m, pan_pushes", [(0.0, True), (0.0227 + PAN_GATE_M - 0.002, True),
-                                                 (0.0227 + PAN_GATE_M + 0.002, False), (0.10, False)])
+@pytest.mark.parametrize("rise_m, pan_pushes", [(0.0, True), (IT_COMPRESSION_M + PAN_GATE_M - 0.002, True),
+                                                 (IT_COMPRESSION_M + PAN_GATE_M + 0.002, False), (0.10, False)])
 def test_the_pan_lets_go_once_the_buttocks_have_risen_off_it(skeleton, rise_m, pan_pushes):
     """The seat is estimated under the still seated body, its plane at the skin compressed by 22.7 mm;
     the same body lifted by ``rise_m`` (the seated flag still on, as it is for a few frames after

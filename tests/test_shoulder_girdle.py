@@ -122,7 +122,7 @@ def _summary(motion):
     return motion.converged[motion.fitted].mean(), rms, worst.max(), int((worst > 0.10).sum())
 
 
-def _pelvis_step_deg(skeleton, motion) -> float:
+def _pelvis_step_deg(motion) -> float:
     """Median rotation of the pelvis between consecutive frames, degrees."""
     R = [pin.Quaternion(q[3:7]).matrix() for q in motion.q]
     return float(np.median([np.degrees(np.linalg.norm(pin.log3(a.T @ b))) for a, b in zip(R[:-1], R[1:])]))
@@ -147,7 +147,7 @@ def test_wheelchair_racing_follows_its_scapulae() -> None:
     assert cg >= 0.98
     assert rg < rp - 0.008 and rg < 0.021
     assert mg < 0.15 and og <= 15 and op >= 2 * og
-    assert _pelvis_step_deg(girdle, with_g) < 5.0 and _pelvis_step_deg(plain, without) < 5.0
+    assert _pelvis_step_deg(with_g) < 5.0 and _pelvis_step_deg(without) < 5.0
     # the sternum marker is missing in 679 of 700 frames: the warnings say the thorax is not anchored
     listed = [w for w in with_g.warnings if "more groups" not in w]
     assert listed and all(re.search(r"the thorax has [01] markers? of its own in this frame \(1 in the fit\)", w)

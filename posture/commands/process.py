@@ -46,10 +46,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from skeletons.types import Subject
+    from skeletons.types import GIRDLE_CHOICES, Subject
 
     subject = Subject(args.stature, args.mass, args.sex, name=args.name or args.capture.stem)  # fail fast
-    from skeletons.types import GIRDLE_CHOICES
     from posture.process import process_trial, warm_up
 
     warm_up()  # imports, the IK kernel, the imported objects out of the collector's passes
