@@ -8,8 +8,17 @@ seated when the seat carries more than 15 % of body weight, i.e. the feet carry 
 The feet's raw share of body weight alone mislabels the standing frames where the body
 decelerates after rising (the feet carry 40 % of body weight there with straight knees):
 the rule is also checked on the frames where both readings of the plates agree.
+
+The pelvis is not the body's centre of mass, and the 15 % and the rule's thresholds are ours; so
+the plates are also read with a body nobody here wrote: ``a`` is the vertical acceleration of the
+centre of mass that OpenSim 4.6 computes for AddBiomechanics' scaled model
+(``Models/optimized_scale_and_markers.osim``) in AddBiomechanics' inverse kinematics
+(``IK/<trial>_ik.mot``), and the plates are read by OpenSim's own table reader. No line of the
+project takes part in that reading.
 """
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 import pytest
@@ -26,12 +35,14 @@ from posture.torques import plates_at
 from posture.batch import bundled_trial
 from skeletons import Subject
 
-GRF = MOCAP / "nimblephysics/data/grf/Subject4/ID/STS1_grf.mot"
+SUBJECT4 = MOCAP / "nimblephysics/data/grf/Subject4"
+GRF = SUBJECT4 / "ID/STS1_grf.mot"
 SUBJECT = bundled_trial("STS1").subject
 #: Subject4's body mass: the sum of the body masses of optimized_scale_and_markers.osim, as documented
 MASS_KG = SUBJECT.mass_kg
 
 
+@functools.cache
 def _plates_reading(trial: str):
     """Subject4's trial fitted, with the plates' two readings: Newton's (the seat carries over 15 % of
     the weight) and the raw feet share (under 85 %)."""
@@ -47,6 +58,57 @@ def _plates_reading(trial: str):
     on_seat = MASS_KG * (9.81 + accel) - feet > 0.15 * weight
     feet_share = feet < 0.85 * weight
     return capture, skeleton, motion, on_seat, feet_share
+
+
+@functools.cache
+def _opensims_reading(trial: str):
+    """What the plates say with OpenSim's body: (time, seated by Newton, raw feet share < 85 %, COM height)
+    at the frames of AddBiomechanics' inverse kinematics, computed with OpenSim alone (module docstring)."""
+    osim = pytest.importorskip("opensim")
+    model = osim.Model(str(SUBJECT4 / "Models/optimized_scale_and_markers.osim"))
+    state = model.initSystem()
+    mass = model.getTotalMass(state)
+    ik = osim.TimeSeriesTable(str(SUBJECT4 / f"IK/{trial}_ik.mot"))  # radians and metres (inDegrees=no)
+    values = ik.getMatrix().to_numpy()
+    coordinates = [model.getCoordinateSet().get(name) for name in ik.getColumnLabels()]
+    height = np.empty(len(values))
+    for i, row in enumerate(values):
+        for coordinate, value in zip(coordinates, row):
+            coordinate.setValue(state, float(value), False)
+        model.realizePosition(state)
+        height[i] = model.calcMassCenterPosition(state).get(1)  # OpenSim's y is up
+    time = np.asarray(ik.getIndependentColumn())
+    grf = osim.TimeSeriesTable(str(SUBJECT4 / f"ID/{trial}_grf.mot"))
+    forces = grf.getMatrix().to_numpy()
+    vertical = [i for i, name in enumerate(grf.getColumnLabels()) if name.endswith("_vy")]
+    feet = np.interp(time, np.asarray(grf.getIndependentColumn()), forces[:, vertical].sum(axis=1))
+    rate = 1.0 / float(np.median(np.diff(time)))
+    b, a = butter(2, 6.0 / (rate / 2))
+    accel = np.gradient(np.gradient(filtfilt(b, a, height), 1 / rate), 1 / rate)
+    weight = mass * 9.81
+    return time, mass * (9.81 + accel) - feet > 0.15 * weight, feet < 0.85 * weight, height
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("trial", ["STS1", "STSAsym1", "STSweakLegs1"])
+def test_the_kinematic_rule_agrees_with_the_plates_read_with_opensims_body(trial):
+    """Measured: 97.8 % (STS1), 98.0 % (STSAsym1), 97.6 % (STSweakLegs1) of the frames. The rule's
+    thresholds were set on STS1 against the pelvis-marker reading; the other two trials took no part."""
+    capture, skeleton, motion, on_pelvis, _ = _plates_reading(trial)
+    time, on_seat, feet_share, height = _opensims_reading(trial)
+    assert np.allclose(time - time[0], capture.time_s - capture.time_s[0], atol=1e-6)
+    mask = seated_mask(joint_angles(skeleton, motion), body_cues(skeleton, motion))
+    assert 0.35 < on_seat.mean() < 0.45  # five rises, about 40 % of the time on the seat
+    assert np.mean(mask == on_seat) >= 0.95
+    assert np.mean(on_pelvis == on_seat) >= 0.98  # the pelvis markers' reading: 98.4-99.5 %
+    # the feet's raw share calls 252-280 frames seated that Newton does not: there OpenSim's centre
+    # of mass is 20 cm or more above where it is on the seat (0.63-0.65 m against 0.86-0.96 m):
+    # the body stands and begins to sit down, accelerating downwards, so the feet carry less
+    raw_only = feet_share & ~on_seat
+    seated = feet_share & on_seat
+    assert raw_only.sum() > 200
+    assert np.percentile(height[raw_only], 5) > np.percentile(height[seated], 95) + 0.18
+    assert np.mean(mask == feet_share) < 0.85  # against the raw share the rule would fail: 78-83 %
 
 
 @pytest.fixture(scope="module")
@@ -84,6 +146,7 @@ def test_with_force_plates_the_plates_decide(sts1):
     mask = result.angles["seated"].to_numpy(bool)
     assert result.summary["seated_source"] == "force plates"
     assert np.mean(mask == on_seat) >= 0.97
+    assert np.mean(mask == _opensims_reading("STS1")[1]) >= 0.97
     assert result.summary["status"] == "ok", result.summary["status_reasons"]
 
 
