@@ -47,11 +47,41 @@ def test_unmoved_capture_names_nothing_with_high_confidence(sts1):
     assert v["leader"]["explained_share"] < 0.2  # no candidate explains much of the real capture's own misfit
 
 
+def _hip_offset_mm(capture, skeleton, side: str) -> np.ndarray | None:
+    """The ``joint_centre`` candidate's fitted shift of that hip (mm, pelvis frame), None when the
+    diagnosis did not make that hip a candidate."""
+    ranking = diagnose_kinematics(kinematics_case(capture, skeleton), n_boot=10, seed=0).ranking
+    fit = next((f for f in ranking if f.effect == "joint_centre" and f.place == f"hip_{side}"), None)
+    return None if fit is None else 1000 * np.array([fit.params[f"hip_{side}_d{a}_m"] for a in "xyz"])
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="proof not reached: STS1's personalised skeleton already misses its "
-                   "hip_r centre by about 26 mm (joint_centre fitted on the unmoved capture), so a 2 cm shift competes "
-                   "with the capture's own hip error; measured 4 of the 6 axes at hip_r with the subject's documented "
-                   "1.68 m / female body (2 of 6 with the 1.80 m male used before)")
+def test_a_moved_hip_centre_is_measured_on_top_of_the_captures_own_hip_offset(sts1):
+    """Why the naming proof below fails in some directions. On the unmoved capture the right hip's
+    candidate already wants a shift of (-14.7, -13.0, -16.6) mm, 25.7 mm: the thigh markers of a real
+    sit-to-stand disagree with the static trial's hip by more than the 2 cm the proof injects. The
+    diagnosis measures the injected shift on top of it (within 2.2 mm on every axis where the hip is a
+    candidate); a shift along +x, +y or +z leaves the apparent offset at 20-23 mm, smaller than the
+    unmoved capture's own, which no verdict should call the cause either."""
+    capture, skeleton = sts1
+    own = _hip_offset_mm(capture, skeleton, "r")
+    assert own is not None and np.linalg.norm(own) > 20.0
+    found = {}
+    for d in AXES:
+        got = _hip_offset_mm(real.move_hip_centre(capture, skeleton, "r", 0.02 * d)[0], skeleton, "r")
+        if got is not None:
+            found[tuple(d)] = got
+            assert np.linalg.norm(got - (own + 20.0 * d)) < 4.0, (d, got, own)
+    assert len(found) >= 5  # +z: the diagnosis made hip_l its candidate instead
+    larger = [d for d in found if np.linalg.norm(own + 20.0 * np.array(d)) > np.linalg.norm(own)]
+    assert len(larger) == 3 and all(min(d) < 0 for d in larger)  # only the three - axes add to it
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="proof not reached: the unmoved capture's own apparent hip_r offset is "
+                   "25.7 mm (test above), so a 2 cm shift along +x, +y or +z leaves 20-23 mm, less than the capture "
+                   "already has; measured 4 of the 6 axes at hip_r (all three - axes, and +y with low confidence) "
+                   "with the subject's documented 1.68 m / female body")
 def test_a_hip_centre_moved_2_cm_is_named_at_that_hip(sts1):
     capture, skeleton = sts1
     verdicts = [_verdict(real.move_hip_centre(capture, skeleton, "r", 0.02 * d)[0], skeleton) for d in AXES]
