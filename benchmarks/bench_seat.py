@@ -44,9 +44,8 @@ from posture.torques import PLATE_THRESHOLD_N, _assign_plates, _foot_joints, con
 from posture.types import Motion
 from skeletons.osim import to_osim
 
-from .common import DATA
+from .torque_floor import SUBJECT4, momentum_residual, opensim_body, project_body, torque_floor
 
-SUBJECT4 = DATA / "mocap/nimblephysics/data/grf/Subject4"
 STATIC1 = SUBJECT4 / "MarkerData/static1.trc"
 #: Subject4's documented body (data/demo/manifest_real.csv, sources in data/demo/SOURCES.md)
 SUBJECT = bundled_trial("STS1").subject
@@ -163,6 +162,9 @@ class TrialCase:
     weight_n: float
     ours_s_per_frame: float
     peer_s_per_frame: float
+    off_seat: np.ndarray         # both feet on the plates and the chair carrying nothing (OpenSim's reading)
+    floor: pd.DataFrame          # the least change of each leg torque exact equilibrium forces (torque_floor)
+    residual_moment_nm: dict     # sagittal moment the plates leave unexplained, RMS off the seat: per body
 
 
 #: Subject4's other sit-to-stand trials with force plates, held out: nothing in the contact model
@@ -200,8 +202,35 @@ def trial_case(workdir: Path, trial: str = "STS1") -> TrialCase:
         pin.centerOfMass(model, data, q[t], v[t])
         speed[t] = np.linalg.norm(data.vcom[0])
     quiet = seated & (measured > PLATE_THRESHOLD_N) & (speed < QUIET_SPEED_M_S)
+    off_seat, floor, residual = _floor(trial, skeleton, motion, capture.rate_hz, rotation,
+                                       plates_at(time_grf, plates, motion.time_s))
     return TrialCase(skeleton, motion, seated, quiet, seat, estimated.iloc[:n], contacts.iloc[:n], with_plates.iloc[:n],
-                peer, raw, measured[:n], SUBJECT.mass_kg * 9.81, ours_s / motion.n_frames, peer_s / n)
+                     peer, raw, measured[:n], SUBJECT.mass_kg * 9.81, ours_s / motion.n_frames, peer_s / n,
+                     off_seat[:n], floor.iloc[:n], residual)
+
+
+def _floor(trial: str, skeleton, motion: Motion, rate_hz: float, rotation: np.ndarray, plates: list[dict]):
+    """Frames off the seat (OpenSim's reading, both feet loaded), the leg torques' floor there, and the
+    sagittal moment the plates leave unexplained off the seat with OpenSim's body and with ours."""
+    body = opensim_body(trial)
+    n = min(len(body.time_s), motion.n_frames)
+    feet = sum(p["force"][:, 2] for p in plates)
+    both = np.all([p["force"][:, 2] > PLATE_THRESHOLD_N for p in plates if p["force"][:, 2].max() > PLATE_THRESHOLD_N], axis=0)
+    off = np.zeros(motion.n_frames, bool)
+    off[:n] = ~body.seated[:n] & both[:n] & (feet[:n] > PLATE_THRESHOLD_N)
+    columns = {g: c for g, c in flexion_columns(skeleton).items() if g != "lumbar"}
+    coordinates = tuple(c.removeprefix("torque_").removesuffix("_nm") for c in columns.values())
+    floor = pd.DataFrame(torque_floor(skeleton, motion, plates, off, coordinates, rate_hz), columns=list(columns.values()))
+    com, momentum = project_body(skeleton, motion, rate_hz, rotation)
+    residual = {}
+    for name, (t, c, h, m) in {"opensim": (body.time_s, body.com_m, body.momentum, body.mass_kg),
+                               "ours": (motion.time_s - motion.time_s[0] + body.time_s[0], com, momentum, SUBJECT.mass_kg)}.items():
+        _, moment = momentum_residual(t[:n], c[:n], h[:n], m, trial)
+        residual[name] = moment[:, 2]  # about the mediolateral axis (GRF axes: x forward, y up, z right)
+    on = off[:n]
+    r = {k: float(np.sqrt(np.mean(v[on] ** 2))) for k, v in residual.items()}
+    r["correlation"] = float(np.corrcoef(residual["opensim"][on], residual["ours"][on])[0, 1])
+    return off, floor, r
 
 
 def rms(a: np.ndarray, b: np.ndarray) -> float:
@@ -232,6 +261,24 @@ def summary(case: TrialCase) -> dict:
             "corr_all": float(np.corrcoef(est, ref)[0, 1]), "corr_seated": float(np.corrcoef(est[seated], ref[seated])[0, 1]),
             "median_quiet_estimated_nm": float(np.median(est[quiet])), "median_quiet_opensim_nm": float(np.median(ref[quiet])),
         }
+        if col in c.floor:
+            out["joints"][group]["rms_off_seat_nm"] = rms(est[c.off_seat], ref[c.off_seat])
+    out["floor"] = _floor_summary(c)
+    return out
+
+
+def _floor_summary(c: TrialCase) -> dict:
+    """The least error any exact-equilibrium estimate can reach, for the two hips together and for
+    the knees and ankles together (quadratic means of their RMS; ``torque_floor``), beside ours."""
+    n = len(c.peer)
+    out = {"off_seat_frames": int(c.off_seat.sum()), "residual_moment_off_seat_nm": c.residual_moment_nm}
+    for name, groups in (("hips", ("hip_l", "hip_r")), ("knees_ankles", ("knee_l", "knee_r", "ankle_l", "ankle_r"))):
+        cols = [flexion_columns(c.skeleton)[g] for g in groups]
+        floor = c.floor[cols].to_numpy()
+        error = c.estimated[cols].to_numpy()[:n] - c.peer[cols].to_numpy()
+        for frames, label in ((c.off_seat, "off_seat"), (np.ones(n, bool), "all")):
+            out[f"{name}_floor_{label}_nm"] = rms(floor[frames], 0.0)
+            out[f"{name}_ours_{label}_nm"] = rms(error[frames], 0.0)
     return out
 
 

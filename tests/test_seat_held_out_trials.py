@@ -17,6 +17,7 @@ sys.path.insert(0, str(ROOT))
 from benchmarks import bench_seat  # noqa: E402
 from test_seat_sts1_against_plates_and_opensim import (  # noqa: E402,F401  (collected here, on these fixtures)
     test_leg_torques_within_5_nm_rms_of_opensim_on_all_frames_and_8_during_the_rise,
+    test_no_estimate_without_the_plates_can_meet_the_hip_criterion,
     test_quiet_sitting_ankle_torques_within_5_nm_rms_of_opensim, test_the_ankle_torque_has_the_sign_of_opensims_over_the_trial,
     test_the_l5s1_moment_follows_opensim_without_a_phantom_backrest, test_the_peer_matches_our_dynamics_when_both_have_the_plates)
 

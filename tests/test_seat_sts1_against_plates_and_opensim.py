@@ -85,13 +85,39 @@ def test_the_knees_follow_opensim_once_the_pan_lets_go_at_seat_off(numbers):
         assert numbers["joints"][joint]["rms_all_nm"] < 16.0, joint
 
 
-@pytest.mark.xfail(strict=True, reason="the 5 / 8 N.m criterion is not met: off the seat the plates and the kinematics "
-                   "disagree (OpenSim's pelvis residual ~28 N.m RMS, ~60 N.m at seat-off, on AddBiomechanics' own model "
-                   "too); an exact base equilibrium moves that disagreement into the legs (docs/contacts.md)")
+@pytest.mark.xfail(strict=True, reason="the 5 / 8 N.m criterion is not met, and for the hips it cannot be: the plates "
+                   "and the kinematics disagree by 25 N.m off the seat on AddBiomechanics' own model too, which forces "
+                   "15.3 N.m RMS on the two hips of any exact-equilibrium estimate (test above); the knees and ankles "
+                   "have no such floor and miss by 10-19 N.m (docs/contacts.md)")
 def test_leg_torques_within_5_nm_rms_of_opensim_on_all_frames_and_8_during_the_rise(numbers):
     for joint in ("hip_l", "hip_r", "knee_l", "knee_r", "ankle_l", "ankle_r"):
         assert numbers["joints"][joint]["rms_all_nm"] < 5.0, joint
         assert numbers["joints"][joint]["rms_rise_nm"] < 8.0, joint
+
+
+def test_no_estimate_without_the_plates_can_meet_the_hip_criterion(numbers):
+    """Where the plates and the kinematics disagree, OpenSim's ID leaves the disagreement in the pelvis
+    residual and an exact-equilibrium estimate must carry it into its joints (benchmarks/torque_floor.py).
+    The disagreement is the data's, not our model's: AddBiomechanics' own model, its momentum computed
+    by OpenSim, leaves the same sagittal moment off the seat (STS1 25.0 N.m RMS, ours 25.3, r = 0.98;
+    STSAsym1 26.4 / 26.2; STSweakLegs1 28.9 / 29.3). The least hip error it forces, over any foot loads,
+    is 15.3 N.m RMS for the two hips together off the seat (STSAsym1 15.8, STSweakLegs1 18.0) and 11.9
+    over all frames: so one hip at least misses 8 and 5 N.m, whatever the estimator. The knees and
+    ankles have no such floor: their error is the estimator's (STS1 16.9 N.m off the seat)."""
+    f = numbers["floor"]
+    residual = f["residual_moment_off_seat_nm"]
+    assert residual["opensim"] > 20.0 and residual["correlation"] > 0.95
+    assert abs(residual["ours"] - residual["opensim"]) < 0.05 * residual["opensim"]
+    assert f["hips_floor_off_seat_nm"] > 8.0 and f["hips_floor_all_nm"] > 5.0
+    assert f["hips_ours_off_seat_nm"] >= f["hips_floor_off_seat_nm"] - 0.1  # nothing beats the floor
+    assert f["hips_ours_all_nm"] >= f["hips_floor_all_nm"] - 0.1
+    assert f["knees_ankles_floor_off_seat_nm"] < 0.5
+
+
+def test_the_hips_are_at_their_floor_on_sts1(numbers):
+    f = numbers["floor"]
+    assert f["off_seat_frames"] > 700
+    assert f["hips_ours_off_seat_nm"] < 1.05 * f["hips_floor_off_seat_nm"]  # 15.6 against 15.3
 
 
 def published_feet_range_pct() -> tuple[float, float]:

@@ -19,12 +19,13 @@ project takes part in that reading.
 from __future__ import annotations
 
 import functools
+import sys
 
 import numpy as np
 import pytest
 from scipy.signal import butter, filtfilt
 
-from _paths import MOCAP, STATIC1, STS1
+from _paths import MOCAP, ROOT, STATIC1, STS1
 from posture.angles import joint_angles
 from posture.fit import fit
 from posture.io import read_capture, read_grf
@@ -35,8 +36,10 @@ from posture.torques import plates_at
 from posture.batch import bundled_trial
 from skeletons import Subject
 
-SUBJECT4 = MOCAP / "nimblephysics/data/grf/Subject4"
-GRF = SUBJECT4 / "ID/STS1_grf.mot"
+sys.path.insert(0, str(ROOT))
+from benchmarks import torque_floor  # noqa: E402  (OpenSim's reading of the plates)
+
+GRF = MOCAP / "nimblephysics/data/grf/Subject4/ID/STS1_grf.mot"
 SUBJECT = bundled_trial("STS1").subject
 #: Subject4's body mass: the sum of the body masses of optimized_scale_and_markers.osim, as documented
 MASS_KG = SUBJECT.mass_kg
@@ -64,35 +67,15 @@ def _plates_reading(trial: str):
 def _opensims_reading(trial: str):
     """What the plates say with OpenSim's body: (time, seated by Newton, raw feet share < 85 %, COM height)
     at the frames of AddBiomechanics' inverse kinematics, computed with OpenSim alone (module docstring)."""
-    osim = pytest.importorskip("opensim")
-    model = osim.Model(str(SUBJECT4 / "Models/optimized_scale_and_markers.osim"))
-    state = model.initSystem()
-    mass = model.getTotalMass(state)
-    ik = osim.TimeSeriesTable(str(SUBJECT4 / f"IK/{trial}_ik.mot"))  # radians and metres (inDegrees=no)
-    values = ik.getMatrix().to_numpy()
-    coordinates = [model.getCoordinateSet().get(name) for name in ik.getColumnLabels()]
-    height = np.empty(len(values))
-    for i, row in enumerate(values):
-        for coordinate, value in zip(coordinates, row):
-            coordinate.setValue(state, float(value), False)
-        model.realizePosition(state)
-        height[i] = model.calcMassCenterPosition(state).get(1)  # OpenSim's y is up
-    time = np.asarray(ik.getIndependentColumn())
-    grf = osim.TimeSeriesTable(str(SUBJECT4 / f"ID/{trial}_grf.mot"))
-    forces = grf.getMatrix().to_numpy()
-    vertical = [i for i, name in enumerate(grf.getColumnLabels()) if name.endswith("_vy")]
-    feet = np.interp(time, np.asarray(grf.getIndependentColumn()), forces[:, vertical].sum(axis=1))
-    rate = 1.0 / float(np.median(np.diff(time)))
-    b, a = butter(2, 6.0 / (rate / 2))
-    accel = np.gradient(np.gradient(filtfilt(b, a, height), 1 / rate), 1 / rate)
-    weight = mass * 9.81
-    return time, mass * (9.81 + accel) - feet > 0.15 * weight, feet < 0.85 * weight, height
+    pytest.importorskip("opensim")
+    body = torque_floor.opensim_body(trial)
+    return body.time_s, body.seated, body.feet_share_low, body.com_m[:, 1]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("trial", ["STS1", "STSAsym1", "STSweakLegs1"])
 def test_the_kinematic_rule_agrees_with_the_plates_read_with_opensims_body(trial):
-    """Measured: 97.8 % (STS1), 98.0 % (STSAsym1), 97.6 % (STSweakLegs1) of the frames. The rule's
+    """Measured: 98.1 % (STS1), 98.0 % (STSAsym1), 97.6 % (STSweakLegs1) of the frames. The rule's
     thresholds were set on STS1 against the pelvis-marker reading; the other two trials took no part."""
     capture, skeleton, motion, on_pelvis, _ = _plates_reading(trial)
     time, on_seat, feet_share, height = _opensims_reading(trial)
@@ -101,7 +84,7 @@ def test_the_kinematic_rule_agrees_with_the_plates_read_with_opensims_body(trial
     assert 0.35 < on_seat.mean() < 0.45  # five rises, about 40 % of the time on the seat
     assert np.mean(mask == on_seat) >= 0.95
     assert np.mean(on_pelvis == on_seat) >= 0.98  # the pelvis markers' reading: 98.4-99.5 %
-    # the feet's raw share calls 252-280 frames seated that Newton does not: there OpenSim's centre
+    # the feet's raw share calls 256-280 frames seated that Newton does not: there OpenSim's centre
     # of mass is 20 cm or more above where it is on the seat (0.63-0.65 m against 0.86-0.96 m):
     # the body stands and begins to sit down, accelerating downwards, so the feet carry less
     raw_only = feet_share & ~on_seat
