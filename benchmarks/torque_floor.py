@@ -1,7 +1,8 @@
 """How close can ANY estimate without the force plates come to OpenSim's inverse dynamics with them?
 
-The seat-load criterion (docs/contacts.md) asks the torques estimated without the plates to lie within 5 N.m RMS (8 during the rise)
-of OpenSim 4.6's inverse dynamics WITH the plates, with the base equilibrium kept exact. The two
+The seat-load criterion (docs/contacts.md) asks the torques estimated without the plates to lie
+within 5 N.m RMS (8 during the rise) of OpenSim 4.6's inverse dynamics WITH the plates, with the
+base equilibrium kept exact. The two
 cannot agree where the plates and the kinematics disagree: OpenSim leaves that disagreement in the
 pelvis residual, an exact estimate must carry it in its contacts and so in its joint torques.
 
