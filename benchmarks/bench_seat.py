@@ -220,7 +220,9 @@ def _floor(trial: str, skeleton, motion: Motion, rate_hz: float, rotation: np.nd
     off[:n] = ~body.seated[:n] & both[:n] & (feet[:n] > PLATE_THRESHOLD_N)
     columns = {g: c for g, c in flexion_columns(skeleton).items() if g != "lumbar"}
     coordinates = tuple(c.removeprefix("torque_").removesuffix("_nm") for c in columns.values())
-    floor = pd.DataFrame(torque_floor(skeleton, motion, plates, off, coordinates, rate_hz), columns=list(columns.values()))
+    changes, forces = torque_floor(skeleton, motion, plates, off, coordinates, rate_hz)
+    floor = pd.DataFrame(changes, columns=list(columns.values()))
+    floor["lateral_change_n"] = np.sqrt(np.mean(forces[:, :, 1] ** 2, axis=1))  # both feet, lab y (sideways)
     com, momentum = project_body(skeleton, motion, rate_hz, rotation)
     residual = {}
     for name, (t, c, h, m) in {"opensim": (body.time_s, body.com_m, body.momentum, body.mass_kg),
@@ -271,7 +273,8 @@ def _floor_summary(c: TrialCase) -> dict:
     """The least error any exact-equilibrium estimate can reach, for the two hips together and for
     the knees and ankles together (quadratic means of their RMS; ``torque_floor``), beside ours."""
     n = len(c.peer)
-    out = {"off_seat_frames": int(c.off_seat.sum()), "residual_moment_off_seat_nm": c.residual_moment_nm}
+    out = {"off_seat_frames": int(c.off_seat.sum()), "residual_moment_off_seat_nm": c.residual_moment_nm,
+           "floor_lateral_force_change_n": rms(c.floor["lateral_change_n"].to_numpy()[c.off_seat], 0.0)}
     for name, groups in (("hips", ("hip_l", "hip_r")), ("knees_ankles", ("knee_l", "knee_r", "ankle_l", "ankle_r"))):
         cols = [flexion_columns(c.skeleton)[g] for g in groups]
         floor = c.floor[cols].to_numpy()

@@ -141,17 +141,21 @@ def project_body(skeleton, motion, rate_hz: float, rotation: np.ndarray) -> tupl
 
 
 def torque_floor(skeleton, motion, plates: list[dict], frames: np.ndarray, coordinates: tuple[str, ...],
-                 rate_hz: float) -> np.ndarray:
-    """(T, len(coordinates)) the least change of those joint torques (N.m) that exact equilibrium
-    forces on any foot loads, against the torques with the plates, at ``frames`` where both feet
-    are on the plates (0 elsewhere: a frame with a loaded seat or one foot off is not bounded here).
+                 rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """The least change of those joint torques that exact equilibrium forces on any foot loads,
+    against the torques with the plates, at ``frames`` where both feet are on the plates (0
+    elsewhere: a frame with a loaded seat or one foot off is not bounded here).
 
-    ``plates``: ``posture.torques.plates_at`` of the trial's plates at the motion's frames."""
+    ``plates``: ``posture.torques.plates_at`` of the trial's plates at the motion's frames.
+
+    Returns (T, len(coordinates)) the torque changes, N.m, and (T, 2, 3) the change of each foot's
+    force (left, right; lab axes, N) in the minimising loads: the price of the floor."""
     model, data = skeleton.model, skeleton.model.createData()
     q, v, a = smooth_motion(model, motion.q, rate_hz, CUTOFF_HZ)
     feet = _foot_joints(skeleton)
     columns = [model.joints[model.getJointId(c)].idx_v for c in coordinates]
     out = np.zeros((len(q), len(coordinates)))
+    forces = np.zeros((len(q), 2, 3))
     for t in np.flatnonzero(frames):
         pin.forwardKinematics(model, data, q[t])
         measured = _assign_plates(plates, t, data, feet)
@@ -167,8 +171,10 @@ def torque_floor(skeleton, motion, plates: list[dict], frames: np.ndarray, coord
         _, s, vt = np.linalg.svd(root)
         null = vt[int(np.sum(s > 1e-9 * s[0])):].T
         z = np.linalg.lstsq(change @ null, -(change @ d0), rcond=None)[0]
-        out[t] = change @ (d0 + null @ z)
-    return out
+        d = d0 + null @ z
+        out[t] = change @ d
+        forces[t] = d.reshape(2, 6)[:, :3]  # a pin.Force vector: linear part first
+    return out, forces
 
 
 __all__ = ["OpenSimReading", "opensim_body", "momentum_residual", "project_body", "torque_floor", "plates_table",

@@ -88,7 +88,8 @@ def test_the_knees_follow_opensim_once_the_pan_lets_go_at_seat_off(numbers):
 @pytest.mark.xfail(strict=True, reason="the 5 / 8 N.m criterion is not met, and for the hips it cannot be: the plates "
                    "and the kinematics disagree by 25 N.m off the seat on AddBiomechanics' own model too, which forces "
                    "15.3 N.m RMS on the two hips of any exact-equilibrium estimate (test above); the knees and ankles "
-                   "have no such floor and miss by 10-19 N.m (docs/contacts.md)")
+                   "reach 0 only with the feet pushing sideways against each other by 85 N, and miss by 10-19 N.m "
+                   "(docs/contacts.md)")
 def test_leg_torques_within_5_nm_rms_of_opensim_on_all_frames_and_8_during_the_rise(numbers):
     for joint in ("hip_l", "hip_r", "knee_l", "knee_r", "ankle_l", "ankle_r"):
         assert numbers["joints"][joint]["rms_all_nm"] < 5.0, joint
@@ -103,7 +104,8 @@ def test_no_estimate_without_the_plates_can_meet_the_hip_criterion(numbers):
     STSAsym1 26.4 / 26.2; STSweakLegs1 28.9 / 29.3). The least hip error it forces, over any foot loads,
     is 15.3 N.m RMS for the two hips together off the seat (STSAsym1 15.8, STSweakLegs1 18.0) and 11.9
     over all frames: so one hip at least misses 8 and 5 N.m, whatever the estimator. The knees and
-    ankles have no such floor: their error is the estimator's (STS1 16.9 N.m off the seat)."""
+    ankles have no such floor, but only at a price no estimator would pay: the minimising loads push
+    the feet sideways, against each other, by 85 N RMS per foot (STS1) that the plates do not show."""
     f = numbers["floor"]
     residual = f["residual_moment_off_seat_nm"]
     assert residual["opensim"] > 20.0 and residual["correlation"] > 0.95
@@ -111,7 +113,7 @@ def test_no_estimate_without_the_plates_can_meet_the_hip_criterion(numbers):
     assert f["hips_floor_off_seat_nm"] > 8.0 and f["hips_floor_all_nm"] > 5.0
     assert f["hips_ours_off_seat_nm"] >= f["hips_floor_off_seat_nm"] - 0.1  # nothing beats the floor
     assert f["hips_ours_all_nm"] >= f["hips_floor_all_nm"] - 0.1
-    assert f["knees_ankles_floor_off_seat_nm"] < 0.5
+    assert f["knees_ankles_floor_off_seat_nm"] < 0.5 and f["floor_lateral_force_change_n"] > 40.0
 
 
 def test_the_hips_are_at_their_floor_on_sts1(numbers):
