@@ -45,7 +45,8 @@ Nodes (``support_nodes``):
   the sacrum to T2, ``any_backrest_nodes``), active within 5 cm of the backrest (AnyBody's gate).
 - **floor**: heel and ball of each foot on the sole; while the pan pushes, the shape puts each
   foot's load under its ankle (the shank's load enters the foot there; a relaxed seated foot
-  passes it straight down); off the seat equilibrium and effort place it.
+  passes it straight down), or on the ball when the heel is raised more than a whole heel pad
+  (``HEEL_GATE_M``) above the floor; off the seat equilibrium and effort place it.
 - **wheel**: a bilateral grip at each hand's 3rd metacarpal head (no shape: effort decides).
 
 The pan's shape is found per frame by sinking the pan plane into the tissue until the nodes'
@@ -125,6 +126,12 @@ BACKREST_GATE_M = 0.05
 #: pelvis: once it has risen off the seat, nothing holds it there (a rule of the contact, chosen on
 #: STS1: docs/contacts.md gives the plates' seat load against this height)
 PAN_GATE_M = 0.01
+#: a heel pushes only while its sole point lies less than this above the floor: the whole unloaded heel
+#: pad, 20 mm (20 +- 2 mm, range 14-26, direct radiographs of 69 feet: PubMed 16513397 abstract;
+#: stiffness_soft_tissue_foam.csv ``heel_pad_unloaded``). The floor lies at the soles the subject stood
+#: on, so a heel a whole pad above it cannot touch: that foot stands on its ball (a heel raised under
+#: the chair, a foot on tiptoe). The ball is not gated: its node sits 1-2 cm above the floor of a flat foot
+HEEL_GATE_M = 0.02
 #: ischial tuberosity relative to the hip joint centre, fraction of stature in the pelvis frame
 #: (x forward, y left, z up): 2.6 cm behind, 7.9 cm below, 2.7 cm medial for a 1.75 m adult
 #: (pelvic geometry after Bell et al. 1990, rounded: an estimate)
@@ -378,6 +385,9 @@ class SupportSolver:
         depth = FOAM_SINK_M if foam else IT_COMPRESSION_M
         self._spring_n = IT_LOAD_SHARE * self.weight_n / (per_side * (1.0 / IT_TISSUE_M) * depth ** self.exponent)
         self._feet = {s: [i for i, n in enumerate(nodes) if n.contact == f"foot_{s}"] for s in ("l", "r")}
+        self._heel = np.array([n.surface == "floor" and n.role == "heel" for n in nodes], bool)
+        self._floor_point = np.asarray(seat.floor.point_m, float)
+        self._floor_normal = _unit(seat.floor.normal)
         model = skeleton.model
         self._ankle = {s: (model.frames[skeleton.joint_centre_frames[f"ankle_{s}"]].parentJoint,
                            model.frames[skeleton.joint_centre_frames[f"ankle_{s}"]].placement.translation.copy())
@@ -408,7 +418,10 @@ class SupportSolver:
             share[back] = 1.0 / back.size
         for s, idx in self._feet.items():
             idx = [i for i in idx if active[i]]
-            if len(idx) != 2 or not pan.any():  # off the seat the feet's centre of pressure is the effort's
+            if not idx or not pan.any():  # off the seat the feet's centre of pressure is the effort's
+                continue
+            if len(idx) == 1:  # a raised heel (HEEL_GATE_M): the foot's load on its ball
+                share[idx[0]] = 0.5
                 continue
             joint, local = self._ankle[s]
             ankle = data.oMi[joint].act(local)
@@ -435,7 +448,8 @@ class SupportSolver:
         q : (nq,) configuration; kinematics and Jacobians are computed here.
         h : (nv,) ``rnea(q, v, a)`` (with any measured external forces already applied).
         surfaces : which surfaces can push this frame (default all): ``{"pan": seated, ...}``; the pan
-            pushes only while the buttocks are at it (``PAN_GATE_M``), the backrest within ``BACKREST_GATE_M``.
+            pushes only while the buttocks are at it (``PAN_GATE_M``), the backrest within ``BACKREST_GATE_M``;
+            while the pan pushes, a heel only within ``HEEL_GATE_M`` of the floor.
         loads : each surface's load (N) the shapes start from (the previous frame's ``loads``);
             the shape and the programme are iterated until the pan's load changes < 1 % of weight.
         """
@@ -445,6 +459,9 @@ class SupportSolver:
         active = np.array([(surfaces or {}).get(s, True) for s in self.surface], bool)
         if (active & self._tuberosity).any() and not self._at_pan(points):
             active &= self.surface != "pan"
+        heels = self._heel & active
+        if heels.any() and (active & (self.surface == "pan")).any():  # a heel pushes only where it can touch the floor
+            active &= ~(heels & ((points - self._floor_point) @ self._floor_normal > HEEL_GATE_M))
         back = self.surface == "backrest"
         if back.any():  # a backrest pushes only where the back is at it (AnyBody's gate)
             d = (points - np.asarray(self.seat.backrest.point_m, float)) @ np.asarray(self.seat.backrest.normal, float)

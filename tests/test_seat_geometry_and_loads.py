@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from posture.contacts import IT_COMPRESSION_M, PAN_GATE_M, SupportSolver, foot_shape, pan_shape
+from posture.contacts import HEEL_GATE_M, IT_COMPRESSION_M, PAN_GATE_M, SupportSolver, foot_shape, pan_shape
 from posture.package import bundled_package, package_from_dict
 from posture.predict import predict_posture, static_loads
 from posture.results import FILES, TrialResult, read_results, write_results
@@ -114,6 +114,39 @@ def test_the_pan_lets_go_once_the_buttocks_have_risen_off_it(skeleton, rise_m, p
     else:  # a still seated posture off the pan falls backwards: the feet alone cannot balance it, and the residual says so
         assert np.abs(sol.forces[pan]).max() == 0.0 and "pan" not in sol.loads
         assert sol.residual_n > 0.05 * weight
+
+
+def test_the_heels_gate_is_the_published_unloaded_heel_pad():
+    from skeletons.datafiles import read_reference
+
+    row = read_reference("stiffness_soft_tissue_foam.csv").set_index("row_id").loc["heel_pad_unloaded"]
+    assert row["unit"] == "mm" and HEEL_GATE_M == pytest.approx(float(row["value"].split()[0]) / 1000)
+
+
+@pytest.mark.parametrize("plantarflexion_deg", [3.0, 8.0, 25.0, 40.0])
+def test_a_seated_foot_with_its_heel_raised_stands_on_its_ball(skeleton, plantarflexion_deg):
+    """A heel more than a whole unloaded heel pad (HEEL_GATE_M) above the floor cannot push: the
+    foot's load goes to its ball (STSAsym1's left foot, tucked under the chair on its forefoot);
+    a heel within it keeps the seated foot's centre of pressure under the ankle."""
+    model, data = skeleton.model, skeleton.model.createData()
+    q = skeleton.neutral_q()
+    seat = estimate_seat(skeleton, np.tile(q, (12, 1)), np.ones(12, bool))
+    q[model.joints[model.getJointId("ankle_angle_l")].idx_q] -= np.radians(plantarflexion_deg)
+    solver = SupportSolver(skeleton, seat)
+    sol = solver.solve(model, data, q, pin.computeGeneralizedGravity(model, data, q).copy())
+    pin.forwardKinematics(model, data, q)
+    points = solver.positions(data)
+    heel, ball = (next(i for i, n in enumerate(solver.nodes) if n.contact == "foot_l" and n.role == r) for r in ("heel", "ball"))
+    raised = (points[heel] - seat.floor.point_m) @ seat.floor.normal
+    assert sol.residual_n < 1e-6 and sol.forces[ball, 2] > 0.02 * skeleton.subject.mass_kg * 9.81
+    if raised > HEEL_GATE_M:
+        assert sol.forces[heel, 2] == 0.0
+    else:
+        joint, local = solver._ankle["l"]
+        ankle = data.oMi[joint].act(local) @ solver._forward
+        cop = (sol.forces[[heel, ball], 2] @ points[[heel, ball]]) / sol.forces[[heel, ball], 2].sum() @ solver._forward
+        assert cop == pytest.approx(ankle, abs=0.01)
+    assert (raised > HEEL_GATE_M) == (plantarflexion_deg >= 25.0)  # the cases cover both sides of the gate
 
 
 def test_a_still_seated_body_loads_the_buttocks_not_the_thighs_on_a_rigid_chair(skeleton):

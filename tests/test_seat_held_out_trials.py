@@ -54,13 +54,13 @@ def test_the_knees_follow_opensim_better_once_the_pan_lets_go(trial, numbers):
     assert worst < 0.8 * KNEE_RMS_WITHOUT_GATE_NM[trial]
 
 
-def test_quiet_sitting_feet_share_within_3_percent_of_the_plates(trial, numbers, request):
-    """Met on STSweakLegs1 (9.5 % estimated, 9.1 % on the plates, 114 quiet frames); not on STSAsym1
-    (19.8 % against 15.0 %, 20 quiet frames): leaning on one side, the subject puts more weight on
-    the seat than the symmetric lever rule gives it."""
-    if trial == "STSAsym1":
-        request.applymarker(pytest.mark.xfail(strict=True, reason="asymmetric rise: 19.8 % estimated vs 15.0 % "
-                                              "on the plates (20 quiet frames)"))
+def test_quiet_sitting_feet_share_within_3_percent_of_the_plates(trial, numbers):
+    """STSweakLegs1: 9.5 % estimated, 9.1 % on the plates (114 quiet frames). STSAsym1: 16.8 % against
+    15.0 % (20 quiet frames); it was 19.8 % until the heel's gate (``posture.contacts.HEEL_GATE_M``):
+    the subject sits with the left heel raised 2-6 cm, the foot on its forefoot (the plate's centre of
+    pressure 13 cm ahead of the ankle), and the old rule put that foot's load under the ankle. The gate
+    was written after this trial failed, so STSAsym1 is no longer held out for it; STS1 and
+    STSweakLegs1 do not change (their seated heels stay under 1.3 cm)."""
     assert numbers["quiet_frames"] >= 20
     assert abs(numbers["feet_share_quiet_estimated"] - numbers["feet_share_quiet_plates"]) < 0.03
 
