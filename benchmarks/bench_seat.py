@@ -31,6 +31,7 @@ import pandas as pd
 import pinocchio as pin
 
 from posture.batch import bundled_trial
+from posture.contacts import SupportSolver
 from posture.angles import joint_angles
 from posture.filters import smooth_motion
 from posture.fit import fit
@@ -44,7 +45,7 @@ from posture.torques import PLATE_THRESHOLD_N, _assign_plates, _foot_joints, con
 from posture.types import Motion
 from skeletons.osim import to_osim
 
-from .torque_floor import SUBJECT4, momentum_residual, opensim_body, project_body, torque_floor
+from .torque_floor import SUBJECT4, momentum_residual, off_seat, opensim_body, project_body, torque_floor
 
 STATIC1 = SUBJECT4 / "MarkerData/static1.trc"
 #: Subject4's documented body (data/demo/manifest_real.csv, sources in data/demo/SOURCES.md)
@@ -53,6 +54,8 @@ SUBJECT = bundled_trial("STS1").subject
 QUIET_SPEED_M_S = 0.05
 #: the joints compared (skeleton joint groups; their first degree of freedom is the flexion)
 JOINTS = ("hip_l", "hip_r", "knee_l", "knee_r", "ankle_l", "ankle_r", "lumbar")
+#: the joints whose torque floor is computed together (torque_floor): each group on its own
+FLOOR_GROUPS = {"hips": ("hip_l", "hip_r"), "knees_ankles": ("knee_l", "knee_r", "ankle_l", "ankle_r")}
 
 
 def coordinate_map(skeleton) -> dict[str, tuple[str, float]]:
@@ -162,13 +165,13 @@ class TrialCase:
     weight_n: float
     ours_s_per_frame: float
     peer_s_per_frame: float
-    off_seat: np.ndarray         # both feet on the plates and the chair carrying nothing (OpenSim's reading)
-    floor: pd.DataFrame          # the least change of each leg torque exact equilibrium forces (torque_floor)
+    off_seat: np.ndarray         # only the feet can push (torque_floor.off_seat, OpenSim's body)
+    floor: pd.DataFrame          # the least change of each leg torque exact equilibrium forces there (torque_floor)
     residual_moment_nm: dict     # sagittal moment the plates leave unexplained, RMS off the seat: per body
 
 
-#: Subject4's other sit-to-stand trials with force plates, held out: nothing in the contact model
-#: was chosen on them (the ischial node layout was chosen on STS1)
+#: Subject4's other sit-to-stand trials with force plates: the ischial node layout and the pan's gate
+#: were chosen on STS1; the heel's gate (posture.contacts.HEEL_GATE_M) was written after STSAsym1 failed
 HELD_OUT = ("STSAsym1", "STSweakLegs1")
 
 
@@ -210,28 +213,28 @@ def trial_case(workdir: Path, trial: str = "STS1") -> TrialCase:
 
 
 def _floor(trial: str, skeleton, motion: Motion, rate_hz: float, rotation: np.ndarray, plates: list[dict]):
-    """Frames off the seat (OpenSim's reading, both feet loaded), the leg torques' floor there, and the
-    sagittal moment the plates leave unexplained off the seat with OpenSim's body and with ours."""
+    """Frames where only the feet can push (``torque_floor.off_seat``), the leg torques' floor there,
+    and the sagittal moment the plates leave unexplained on them with OpenSim's body and with ours."""
     body = opensim_body(trial)
-    n = min(len(body.time_s), motion.n_frames)
-    feet = sum(p["force"][:, 2] for p in plates)
-    both = np.all([p["force"][:, 2] > PLATE_THRESHOLD_N for p in plates if p["force"][:, 2].max() > PLATE_THRESHOLD_N], axis=0)
+    loaded = [p["force"][:, 2] > PLATE_THRESHOLD_N for p in plates if p["force"][:, 2].max() > PLATE_THRESHOLD_N]
     off = np.zeros(motion.n_frames, bool)
-    off[:n] = ~body.seated[:n] & both[:n] & (feet[:n] > PLATE_THRESHOLD_N)
-    columns = {g: c for g, c in flexion_columns(skeleton).items() if g != "lumbar"}
-    coordinates = tuple(c.removeprefix("torque_").removesuffix("_nm") for c in columns.values())
-    changes, forces = torque_floor(skeleton, motion, plates, off, coordinates, rate_hz)
-    floor = pd.DataFrame(changes, columns=list(columns.values()))
-    floor["lateral_change_n"] = np.sqrt(np.mean(forces[:, :, 1] ** 2, axis=1))  # both feet, lab y (sideways)
+    found = off_seat(body, np.all(loaded, axis=0))
+    off[:found.size] = found
+    n = found.size
+    floor = pd.DataFrame(index=range(motion.n_frames))
+    for groups in FLOOR_GROUPS.values():  # each group's own least change: a bound on that group alone
+        columns = [flexion_columns(skeleton)[g] for g in groups]
+        coordinates = tuple(c.removeprefix("torque_").removesuffix("_nm") for c in columns)
+        changes, _ = torque_floor(skeleton, motion, plates, off, coordinates, rate_hz)
+        floor[columns] = changes
     com, momentum = project_body(skeleton, motion, rate_hz, rotation)
     residual = {}
     for name, (t, c, h, m) in {"opensim": (body.time_s, body.com_m, body.momentum, body.mass_kg),
                                "ours": (motion.time_s - motion.time_s[0] + body.time_s[0], com, momentum, SUBJECT.mass_kg)}.items():
         _, moment = momentum_residual(t[:n], c[:n], h[:n], m, trial)
         residual[name] = moment[:, 2]  # about the mediolateral axis (GRF axes: x forward, y up, z right)
-    on = off[:n]
-    r = {k: float(np.sqrt(np.mean(v[on] ** 2))) for k, v in residual.items()}
-    r["correlation"] = float(np.corrcoef(residual["opensim"][on], residual["ours"][on])[0, 1])
+    r = {k: float(np.sqrt(np.mean(v[found] ** 2))) for k, v in residual.items()}
+    r["correlation"] = float(np.corrcoef(residual["opensim"][found], residual["ours"][found])[0, 1])
     return off, floor, r
 
 
@@ -266,22 +269,45 @@ def summary(case: TrialCase) -> dict:
         if col in c.floor:
             out["joints"][group]["rms_off_seat_nm"] = rms(est[c.off_seat], ref[c.off_seat])
     out["floor"] = _floor_summary(c)
+    out["seated_heel_height_mm"] = _seated_heels(c)
     return out
 
 
+def _seated_heels(c: TrialCase) -> dict:
+    """Each heel's sole point above the floor over the seated frames, mm: min, median, 99th percentile
+    (the heel's gate, ``posture.contacts.HEEL_GATE_M``, acts above 20 mm)."""
+    solver = SupportSolver(c.skeleton, c.seat)
+    model, data = c.skeleton.model, c.skeleton.model.createData()
+    heels = {n.contact[-1]: i for i, n in enumerate(solver.nodes) if n.surface == "floor" and n.role == "heel"}
+    normal = np.asarray(c.seat.floor.normal, float)
+    heights = []
+    for t in np.flatnonzero(c.seated):
+        pin.forwardKinematics(model, data, c.motion.q[t])
+        points = solver.positions(data)
+        heights.append([(points[heels[s]] - c.seat.floor.point_m) @ normal for s in ("l", "r")])
+    h = 1000 * np.array(heights).reshape(-1, 2)
+    return {s: {"min": float(h[:, k].min()), "median": float(np.median(h[:, k])), "p99": float(np.percentile(h[:, k], 99))}
+            for k, s in enumerate(("l", "r"))}
+
+
 def _floor_summary(c: TrialCase) -> dict:
-    """The least error any exact-equilibrium estimate can reach, for the two hips together and for
-    the knees and ankles together (quadratic means of their RMS; ``torque_floor``), beside ours."""
+    """The least error any estimate whose loads act at the feet can reach where only the feet can
+    push, for the two hips together and the knees and ankles together (quadratic means of their RMS;
+    ``torque_floor``), beside ours: against our own torques with the plates (the floor's reference)
+    and against OpenSim's."""
     n = len(c.peer)
-    out = {"off_seat_frames": int(c.off_seat.sum()), "residual_moment_off_seat_nm": c.residual_moment_nm,
-           "floor_lateral_force_change_n": rms(c.floor["lateral_change_n"].to_numpy()[c.off_seat], 0.0)}
-    for name, groups in (("hips", ("hip_l", "hip_r")), ("knees_ankles", ("knee_l", "knee_r", "ankle_l", "ankle_r"))):
+    exact = c.off_seat[:n] & (c.contacts["residual_n"].to_numpy()[:n] < 1e-3)  # ours in exact equilibrium
+    out = {"off_seat_frames": int(c.off_seat[:n].sum()), "off_seat_frames_exact": int(exact.sum()),
+           "residual_moment_off_seat_nm": c.residual_moment_nm}
+    for name, groups in FLOOR_GROUPS.items():
         cols = [flexion_columns(c.skeleton)[g] for g in groups]
-        floor = c.floor[cols].to_numpy()
-        error = c.estimated[cols].to_numpy()[:n] - c.peer[cols].to_numpy()
-        for frames, label in ((c.off_seat, "off_seat"), (np.ones(n, bool), "all")):
+        floor = c.floor[cols].to_numpy()[:n]
+        est = c.estimated[cols].to_numpy()[:n]
+        for frames, label in ((c.off_seat[:n], "off_seat"), (exact, "off_seat_exact"), (~c.seated[:n], "rise"),
+                              (np.ones(n, bool), "all")):
             out[f"{name}_floor_{label}_nm"] = rms(floor[frames], 0.0)
-            out[f"{name}_ours_{label}_nm"] = rms(error[frames], 0.0)
+            out[f"{name}_ours_{label}_nm"] = rms(est[frames] - c.peer[cols].to_numpy()[frames], 0.0)
+            out[f"{name}_ours_vs_plates_{label}_nm"] = rms(est[frames] - c.with_plates[cols].to_numpy()[:n][frames], 0.0)
     return out
 
 

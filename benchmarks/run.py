@@ -66,11 +66,13 @@ def _seat_rows(r: dict) -> list[dict]:
     rows[-1]["opensim_pelvis_residual_moment_rms_off_seat_nm"] = r["opensim_pelvis_residual_moment_rms_off_seat_nm"]
     f = r["floor"]
     for name, what in (("hips", "both hips"), ("knees_ankles", "knees and ankles")):
-        rows.append(_row(f"seat_floor_{name}", f"STS1 {what} off the seat ({f['off_seat_frames']} frames): torque RMS vs "
-                         "OpenSim ID, ours against the least any exact-equilibrium estimate can reach "
-                         "(benchmarks/torque_floor.py)", f[f"{name}_ours_off_seat_nm"], f[f"{name}_floor_off_seat_nm"],
-                         "N.m", "the floor the plates' disagreement with the kinematics sets", better="lower",
-                         all_frames_ours_nm=f[f"{name}_ours_all_nm"], all_frames_floor_nm=f[f"{name}_floor_all_nm"],
+        rows.append(_row(f"seat_floor_{name}", f"STS1 {what} where only the feet can push ({f['off_seat_frames']} frames): "
+                         "torque RMS vs ours with the plates, against the least any exact-equilibrium estimate with "
+                         "its loads at the feet can reach (benchmarks/torque_floor.py)",
+                         f[f"{name}_ours_vs_plates_off_seat_nm"], f[f"{name}_floor_off_seat_nm"], "N.m",
+                         "the floor the plates' disagreement with the kinematics sets", better="lower",
+                         rise_floor_nm=f[f"{name}_floor_rise_nm"], all_frames_floor_nm=f[f"{name}_floor_all_nm"],
+                         all_frames_ours_vs_opensim_nm=f[f"{name}_ours_all_nm"],
                          residual_moment_off_seat_nm=f["residual_moment_off_seat_nm"]))
     return rows
 

@@ -1,24 +1,28 @@
-"""How close can ANY estimate without the force plates come to OpenSim's inverse dynamics with them?
+"""How close can an estimate without the force plates come to OpenSim's inverse dynamics with them?
 
 The seat-load criterion (docs/contacts.md) asks the torques estimated without the plates to lie
 within 5 N.m RMS (8 during the rise) of OpenSim 4.6's inverse dynamics WITH the plates, with the
-base equilibrium kept exact. The two
-cannot agree where the plates and the kinematics disagree: OpenSim leaves that disagreement in the
-pelvis residual, an exact estimate must carry it in its contacts and so in its joint torques.
+base equilibrium kept exact. The two cannot agree where the plates and the kinematics disagree:
+OpenSim leaves that disagreement in the pelvis residual, an exact estimate must carry it in its
+contacts and so in its joint torques.
 
 - ``momentum_residual``: the disagreement itself, read the same way for any body: the rate of the
   whole-body linear and angular momentum (about the centre of mass) minus gravity and the plates'
   wrench. ``opensim_body`` reads it with a body nobody here wrote (AddBiomechanics' scaled model in
-  AddBiomechanics' inverse kinematics, momentum computed by OpenSim/Simbody); ``project_body`` with
-  the project's fitted skeleton (Pinocchio). Both in the GRF file's axes (y up).
-- ``torque_floor``: the least change of the compared joint torques that any foot loads keeping the
-  project's model in exact equilibrium must make, frame by frame, against the torques with the
-  plates: foot wrenches = plates + d, with d restoring the root's equilibrium
-  (``sum_k J_k,root^T d_k = residual``) and minimising the change of the compared torques
-  (``|sum_k J_k,joints^T d_k|``). The wrenches d are free (any force, point and free moment), so
-  the floor is a lower bound for every estimator, physical or not.
-- ``off_seat``: the frames where the chair carries nothing, by Newton on the vertical with
-  OpenSim's centre of mass (the reading tests/test_seated_detection.py checks the seated flag with).
+  AddBiomechanics' inverse kinematics, momentum computed by OpenSim/Simbody; the only project code
+  in that reading is the zero-lag low-pass ``posture.filters.lowpass``); ``project_body`` with the
+  project's fitted skeleton (Pinocchio). Both in the GRF file's axes (y up).
+- ``torque_floor``: on frames where nothing but the feet can touch (the chair cannot: ``off_seat``),
+  the least change of the compared joint torques that any foot loads keeping the project's model in
+  exact equilibrium must make, frame by frame, against the torques with the plates: foot wrenches =
+  plates + d, with d restoring the root's equilibrium (``sum_k J_k,root^T d_k = residual``) and
+  minimising the change of the compared torques (``|sum_k J_k,joints^T d_k|``). The wrenches d are
+  free (any force, point and free moment at either foot), so the floor bounds every estimator
+  whose loads on those frames act at the feet. It bounds nothing where a seat could push.
+- ``off_seat``: both feet on the plates, the seat carrying under 15 % of body weight by Newton with
+  OpenSim's centre of mass, and that centre of mass at least ``CLEAR_OF_SEAT_M`` above its height on
+  the seat (95th percentile of the seated frames): the buttocks are off the chair, whatever the
+  residual says.
 """
 from __future__ import annotations
 
@@ -26,10 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from scipy.signal import butter, filtfilt
 
 from posture.contacts import external_forces
-from posture.filters import smooth_motion
+from posture.filters import lowpass, smooth_motion
 from posture.torques import _assign_plates, _foot_joints
 
 from .common import DATA
@@ -41,6 +44,10 @@ OPENSIM_MODEL = SUBJECT4 / "Models/optimized_scale_and_markers.osim"
 CUTOFF_HZ = 6.0
 #: share of body weight the seat must carry for a frame to be seated (the feet carry < 85 %)
 SEAT_SHARE_MIN = 0.15
+#: centre of mass this far above its seated height (95th percentile): off the chair, m
+CLEAR_OF_SEAT_M = 0.10
+#: singular values below this share of the largest are treated as zero in the floor's solves
+RCOND = 1e-9
 GRAVITY = 9.81
 
 
@@ -56,9 +63,10 @@ class OpenSimReading:
     mass_kg: float
 
 
-def _lowpass(x: np.ndarray, rate_hz: float) -> np.ndarray:
-    b, a = butter(2, CUTOFF_HZ / (rate_hz / 2))
-    return filtfilt(b, a, x, axis=0)
+def newton_seated(mass_kg: float, accel_m_s2: np.ndarray, feet_n: np.ndarray) -> np.ndarray:
+    """(T,) bool: the seat carries over ``SEAT_SHARE_MIN`` of body weight, ``m (g + a) - F_feet``."""
+    weight = mass_kg * GRAVITY
+    return mass_kg * (GRAVITY + np.asarray(accel_m_s2, float)) - np.asarray(feet_n, float) > SEAT_SHARE_MIN * weight
 
 
 def plates_table(trial: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -85,12 +93,14 @@ def opensim_body(trial: str) -> OpenSimReading:
     ik = osim.TimeSeriesTable(str(SUBJECT4 / f"IK/{trial}_ik.mot"))  # radians and metres (inDegrees=no)
     time = np.asarray(ik.getIndependentColumn())
     rate = 1.0 / float(np.median(np.diff(time)))
-    values = _lowpass(ik.getMatrix().to_numpy(), rate)
+    values = lowpass(ik.getMatrix().to_numpy(), rate, CUTOFF_HZ)
     speeds = np.gradient(values, 1.0 / rate, axis=0)
     coordinates = [model.getCoordinateSet().get(name) for name in ik.getColumnLabels()]
     matter = model.getMatterSubsystem()
     com = np.empty((len(time), 3))
     momentum = np.empty((len(time), 6))
+    # the knees' coupled patella coordinates (knee_angle_*_beta, not in the IK file) keep their defaults and
+    # the state is not assembled: the patellae's 0.072 kg move the centre of mass by under 0.1 mm
     for i in range(len(time)):
         for coordinate, value, speed in zip(coordinates, values[i], speeds[i]):
             coordinate.setValue(state, float(value), False)
@@ -103,9 +113,17 @@ def opensim_body(trial: str) -> OpenSimReading:
     time_grf, columns = plates_table(trial)
     feet = np.interp(time, time_grf, sum(columns[f"ground_force_{k}_vy"] for k in _plate_numbers(columns)))
     accel = np.gradient(np.gradient(com[:, 1], 1.0 / rate), 1.0 / rate)
-    weight = mass * GRAVITY
-    return OpenSimReading(time, mass * (GRAVITY + accel) - feet > SEAT_SHARE_MIN * weight, feet < 0.85 * weight,
-                          com, momentum, mass)
+    return OpenSimReading(time, newton_seated(mass, accel, feet), feet < 0.85 * mass * GRAVITY, com, momentum, mass)
+
+
+def off_seat(body: OpenSimReading, feet_loaded: np.ndarray) -> np.ndarray:
+    """(T,) bool: frames where only the feet can push (module docstring); ``feet_loaded`` (T,) both
+    feet on the plates."""
+    n = min(len(body.seated), len(feet_loaded))
+    height = body.com_m[:n, 1]
+    seated = body.seated[:n]
+    clear = height > np.percentile(height[seated], 95) + CLEAR_OF_SEAT_M if seated.any() else np.ones(n, bool)
+    return ~seated & clear & np.asarray(feet_loaded[:n], bool)
 
 
 def momentum_residual(time_s: np.ndarray, com_m: np.ndarray, momentum: np.ndarray, mass_kg: float,
@@ -149,7 +167,8 @@ def torque_floor(skeleton, motion, plates: list[dict], frames: np.ndarray, coord
     ``plates``: ``posture.torques.plates_at`` of the trial's plates at the motion's frames.
 
     Returns (T, len(coordinates)) the torque changes, N.m, and (T, 2, 3) the change of each foot's
-    force (left, right; lab axes, N) in the minimising loads: the price of the floor."""
+    force (left, right; lab axes, N) in the minimising loads found (the minimum-norm one, in wrench
+    coordinates about the lab origin: not the least sideways or internal force that would do)."""
     model, data = skeleton.model, skeleton.model.createData()
     q, v, a = smooth_motion(model, motion.q, rate_hz, CUTOFF_HZ)
     feet = _foot_joints(skeleton)
@@ -167,15 +186,15 @@ def torque_floor(skeleton, motion, plates: list[dict], frames: np.ndarray, coord
         jac = [pin.getJointJacobian(model, data, feet[s], pin.WORLD) for s in ("l", "r")]
         root = np.hstack([j[:, :6].T for j in jac])          # (6, 12): the root's share of a foot wrench
         change = -np.hstack([j[:, columns].T for j in jac])   # (k, 12): the compared torques' change
-        d0 = np.linalg.lstsq(root, h[:6], rcond=None)[0]
+        d0 = np.linalg.lstsq(root, h[:6], rcond=RCOND)[0]
         _, s, vt = np.linalg.svd(root)
-        null = vt[int(np.sum(s > 1e-9 * s[0])):].T
-        z = np.linalg.lstsq(change @ null, -(change @ d0), rcond=None)[0]
+        null = vt[int(np.sum(s > RCOND * s[0])):].T
+        z = np.linalg.lstsq(change @ null, -(change @ d0), rcond=RCOND)[0]
         d = d0 + null @ z
         out[t] = change @ d
         forces[t] = d.reshape(2, 6)[:, :3]  # a pin.Force vector: linear part first
     return out, forces
 
 
-__all__ = ["OpenSimReading", "opensim_body", "momentum_residual", "project_body", "torque_floor", "plates_table",
-           "OPENSIM_MODEL", "SUBJECT4"]
+__all__ = ["OpenSimReading", "opensim_body", "off_seat", "newton_seated", "momentum_residual", "project_body",
+           "torque_floor", "plates_table", "OPENSIM_MODEL", "SUBJECT4"]

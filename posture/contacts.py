@@ -130,7 +130,11 @@ PAN_GATE_M = 0.01
 #: pad, 20 mm (20 +- 2 mm, range 14-26, direct radiographs of 69 feet: PubMed 16513397 abstract;
 #: stiffness_soft_tissue_foam.csv ``heel_pad_unloaded``). The floor lies at the soles the subject stood
 #: on, so a heel a whole pad above it cannot touch: that foot stands on its ball (a heel raised under
-#: the chair, a foot on tiptoe). The ball is not gated: its node sits 1-2 cm above the floor of a flat foot
+#: the chair, a foot on tiptoe). A conservative bound: contact is first lost once the heel rises by the
+#: pad's loaded compression (about 7.6 mm by the same source's compressibility index, 0.62), which the
+#: nodes' heights cannot resolve (flat seated heels sit up to 12.6 mm above the floor on Subject4's
+#: trials). The ball is not gated: its node sits 1-2 cm above the floor of a flat foot. Not applied to a
+#: package's seat, whose floor is one plane through the accelerator heel point
 HEEL_GATE_M = 0.02
 #: ischial tuberosity relative to the hip joint centre, fraction of stature in the pelvis frame
 #: (x forward, y left, z up): 2.6 cm behind, 7.9 cm below, 2.7 cm medial for a 1.75 m adult
@@ -386,6 +390,9 @@ class SupportSolver:
         self._spring_n = IT_LOAD_SHARE * self.weight_n / (per_side * (1.0 / IT_TISSUE_M) * depth ** self.exponent)
         self._feet = {s: [i for i, n in enumerate(nodes) if n.contact == f"foot_{s}"] for s in ("l", "r")}
         self._heel = np.array([n.surface == "floor" and n.role == "heel" for n in nodes], bool)
+        #: the heel's gate needs the floor the subject stood on (an estimated or default seat); a package's
+        #: floor is one plane through the accelerator heel point, and a footrest may lie above it
+        self._heel_gate = seat.source != "package"
         self._floor_point = np.asarray(seat.floor.point_m, float)
         self._floor_normal = _unit(seat.floor.normal)
         model = skeleton.model
@@ -460,7 +467,7 @@ class SupportSolver:
         if (active & self._tuberosity).any() and not self._at_pan(points):
             active &= self.surface != "pan"
         heels = self._heel & active
-        if heels.any() and (active & (self.surface == "pan")).any():  # a heel pushes only where it can touch the floor
+        if self._heel_gate and heels.any() and (active & (self.surface == "pan")).any():  # only where it can touch
             active &= ~(heels & ((points - self._floor_point) @ self._floor_normal > HEEL_GATE_M))
         back = self.surface == "backrest"
         if back.any():  # a backrest pushes only where the back is at it (AnyBody's gate)

@@ -60,9 +60,10 @@ def test_a_moved_hip_centre_is_measured_on_top_of_the_captures_own_hip_offset(st
     """Why the naming proof below fails in some directions. On the unmoved capture the right hip's
     candidate already wants a shift of (-14.7, -13.0, -16.6) mm, 25.7 mm: the thigh markers of a real
     sit-to-stand disagree with the static trial's hip by more than the 2 cm the proof injects. The
-    diagnosis measures the injected shift on top of it (within 2.2 mm on every axis where the hip is a
-    candidate); a shift along +x, +y or +z leaves the apparent offset at 20-23 mm, smaller than the
-    unmoved capture's own, which no verdict should call the cause either."""
+    diagnosis measures the injected shift on top of it (measured: within 2.2 mm on the 5 axes where the
+    hip is a candidate; asserted within 3 mm); a shift along +x or +y leaves the measured offset at
+    22-23 mm, smaller than the unmoved capture's own, which no verdict should call the cause either
+    (+z, 20 mm by the sum, is not even a hip_r candidate); along the - axes it is 39-42 mm."""
     capture, skeleton = sts1
     own = _hip_offset_mm(capture, skeleton, "r")
     assert own is not None and np.linalg.norm(own) > 20.0
@@ -71,10 +72,13 @@ def test_a_moved_hip_centre_is_measured_on_top_of_the_captures_own_hip_offset(st
         got = _hip_offset_mm(real.move_hip_centre(capture, skeleton, "r", 0.02 * d)[0], skeleton, "r")
         if got is not None:
             found[tuple(d)] = got
-            assert np.linalg.norm(got - (own + 20.0 * d)) < 4.0, (d, got, own)
+            assert np.linalg.norm(got - (own + 20.0 * d)) < 3.0, (d, got, own)
     assert len(found) >= 5  # +z: the diagnosis made hip_l its candidate instead
-    larger = [d for d in found if np.linalg.norm(own + 20.0 * np.array(d)) > np.linalg.norm(own)]
-    assert len(larger) == 3 and all(min(d) < 0 for d in larger)  # only the three - axes add to it
+    for d, got in found.items():  # measured: the + axes below the capture's own offset, the - axes far above it
+        if min(d) < 0:
+            assert np.linalg.norm(got) > np.linalg.norm(own) + 10.0, (d, got)
+        else:
+            assert np.linalg.norm(got) < np.linalg.norm(own), (d, got)
 
 
 @pytest.mark.slow

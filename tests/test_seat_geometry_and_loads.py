@@ -252,6 +252,24 @@ def test_the_package_gives_pan_backrest_floor_and_wheel(skeleton, sedan_posture)
     assert seat.notes == ()  # the predicted body sits on the package's pan
 
 
+def test_a_heel_on_a_raised_footrest_still_pushes(skeleton):
+    """A package's floor is one plane through the accelerator heel point; a footrest above it holds the
+    left heel up, on the footrest: the heel's gate (HEEL_GATE_M) must not take that heel's support."""
+    d = bundled_package("sedan").as_dict()
+    for key in ("heel_point_m", "ball_of_foot_m"):
+        d["footrest"][key][2] += 0.05
+    pkg = package_from_dict(d, where="raised_footrest.json")
+    q = predict_posture(skeleton, pkg).q
+    seat = seat_from_package(pkg, skeleton=skeleton, q=q[None], wheel=False)
+    model, data = skeleton.model, skeleton.model.createData()
+    solver = SupportSolver(skeleton, seat)
+    sol = solver.solve(model, data, q, pin.computeGeneralizedGravity(model, data, q).copy())
+    pin.forwardKinematics(model, data, q)
+    heel = next(i for i, n in enumerate(solver.nodes) if n.contact == "foot_l" and n.role == "heel")
+    assert (solver.positions(data)[heel] - seat.floor.point_m) @ seat.floor.normal > HEEL_GATE_M
+    assert sol.forces[heel, 2] > 1.0
+
+
 def test_a_driver_leans_on_the_package_backrest_and_not_on_a_missing_one(skeleton, sedan_posture):
     q = sedan_posture.q
     _, with_back = static_loads(skeleton, q, bundled_package("sedan"))

@@ -1,6 +1,7 @@
-"""The seat-load model on Subject4's two other sit-to-stand trials with force plates, which nothing
-in it was chosen on (its ischial node layout was chosen among five on STS1): STSweakLegs1 (rising
-with weak legs) and STSAsym1 (rising with the weight on one side). Loads estimated without the
+"""The seat-load model on Subject4's two other sit-to-stand trials with force plates: STSweakLegs1
+(rising with weak legs), on which nothing in the model was chosen (its ischial node layout and the
+pan's gate were chosen on STS1), and STSAsym1 (rising with the weight on one side), after whose failure
+the heel's gate (``posture.contacts.HEEL_GATE_M``) was written, so it is held out for the rest only. Loads estimated without the
 plates against the plates; torques against OpenSim 4.6 Inverse Dynamics with them
 (benchmarks/bench_seat.py). The criteria are STS1's: its test functions are imported and run here on
 this module's fixtures, so they cannot drift apart."""
@@ -11,6 +12,7 @@ import sys
 import pytest
 
 from _paths import ROOT
+from posture.contacts import HEEL_GATE_M
 
 pytest.importorskip("opensim")
 sys.path.insert(0, str(ROOT))
@@ -62,5 +64,11 @@ def test_quiet_sitting_feet_share_within_3_percent_of_the_plates(trial, numbers)
     was written after this trial failed, so STSAsym1 is no longer held out for it; STS1 and
     STSweakLegs1 do not change (their seated heels stay under 1.3 cm)."""
     assert numbers["quiet_frames"] >= 20
+    heels = numbers["seated_heel_height_mm"]
+    gate_mm = 1000 * HEEL_GATE_M
+    if trial == "STSAsym1":  # the left heel raised on every seated frame (21-60 mm), the right one flat
+        assert heels["l"]["min"] > gate_mm and heels["r"]["p99"] < gate_mm - 5.0
+    else:  # both flat: the gate changes nothing
+        assert max(heels[s]["p99"] for s in "lr") < gate_mm - 5.0
     assert abs(numbers["feet_share_quiet_estimated"] - numbers["feet_share_quiet_plates"]) < 0.03
 

@@ -50,6 +50,8 @@ def test_seat_is_estimated_without_a_backrest(case):
 
 def test_quiet_sitting_feet_share_is_within_3_percent_of_body_weight_of_the_plates(numbers):
     assert numbers["quiet_frames"] > 50
+    # both heels flat on every seated frame (under 12.6 mm at the 99th percentile): the heel's gate does nothing
+    assert max(numbers["seated_heel_height_mm"][s]["p99"] for s in "lr") < 15.0
     assert abs(numbers["feet_share_quiet_estimated"] - numbers["feet_share_quiet_plates"]) < 0.03
 
 
@@ -85,11 +87,11 @@ def test_the_knees_follow_opensim_once_the_pan_lets_go_at_seat_off(numbers):
         assert numbers["joints"][joint]["rms_all_nm"] < 16.0, joint
 
 
-@pytest.mark.xfail(strict=True, reason="the 5 / 8 N.m criterion is not met, and for the hips it cannot be: the plates "
-                   "and the kinematics disagree by 25 N.m off the seat on AddBiomechanics' own model too, which forces "
-                   "15.3 N.m RMS on the two hips of any exact-equilibrium estimate (test above); the knees and ankles "
-                   "reach 0 only with the feet pushing sideways against each other by 85 N, and miss by 10-19 N.m "
-                   "(docs/contacts.md)")
+@pytest.mark.xfail(strict=True, reason="the 5 / 8 N.m criterion is not met, and for the hips it cannot be: where only "
+                   "the feet can push, the plates and the kinematics disagree by 14 N.m on AddBiomechanics' own model "
+                   "too, which forces 9.0 N.m RMS over the rise and 6.5 over all frames on the two hips of any "
+                   "exact-equilibrium estimate with its loads at the feet (test above); the knees and ankles have no "
+                   "such floor and miss by 10-19 N.m (docs/contacts.md)")
 def test_leg_torques_within_5_nm_rms_of_opensim_on_all_frames_and_8_during_the_rise(numbers):
     for joint in ("hip_l", "hip_r", "knee_l", "knee_r", "ankle_l", "ankle_r"):
         assert numbers["joints"][joint]["rms_all_nm"] < 5.0, joint
@@ -97,29 +99,30 @@ def test_leg_torques_within_5_nm_rms_of_opensim_on_all_frames_and_8_during_the_r
 
 
 def test_no_estimate_without_the_plates_can_meet_the_hip_criterion(numbers):
-    """Where the plates and the kinematics disagree, OpenSim's ID leaves the disagreement in the pelvis
-    residual and an exact-equilibrium estimate must carry it into its joints (benchmarks/torque_floor.py).
-    The disagreement is the data's, not our model's: AddBiomechanics' own model, its momentum computed
-    by OpenSim, leaves the same sagittal moment off the seat (STS1 25.0 N.m RMS, ours 25.3, r = 0.98;
-    STSAsym1 26.4 / 26.2; STSweakLegs1 28.9 / 29.3). The least hip error it forces, over any foot loads,
-    is 15.3 N.m RMS for the two hips together off the seat (STSAsym1 15.8, STSweakLegs1 18.0) and 11.9
-    over all frames: so one hip at least misses 8 and 5 N.m, whatever the estimator. The knees and
-    ankles have no such floor, but only at a price no estimator would pay: the minimising loads push
-    the feet sideways, against each other, by 85 N RMS per foot (STS1) that the plates do not show."""
+    """Where only the feet can push (benchmarks/torque_floor.py ``off_seat``: both feet on the plates, the
+    centre of mass 10 cm or more above its seated height), OpenSim's ID leaves the disagreement between
+    plates and kinematics in the pelvis residual, and an estimate that keeps exact equilibrium with its
+    loads at the feet must carry it into its joints. The disagreement is the data's, not our model's:
+    AddBiomechanics' own model, its momentum computed by OpenSim, leaves a sagittal moment of 14.1 N.m
+    RMS there (ours 16.6, r = 0.96; STSAsym1 16.3 / 17.2; STSweakLegs1 16.7 / 19.5). The least change of
+    the two hips' torques it forces, over any foot loads: STS1 9.9 N.m RMS for the hips together on those
+    frames, 9.0 over the rise, 6.5 over all frames (STSAsym1 10.6 / 9.5 / 6.8, STSweakLegs1 11.6 / 10.4 /
+    7.2). So at least one hip misses 8 N.m in the rise and 5 N.m overall, whatever such an estimator does.
+    The knees' and ankles' own floor is 0: this bound says nothing about them."""
     f = numbers["floor"]
     residual = f["residual_moment_off_seat_nm"]
-    assert residual["opensim"] > 20.0 and residual["correlation"] > 0.95
-    assert abs(residual["ours"] - residual["opensim"]) < 0.05 * residual["opensim"]
-    assert f["hips_floor_off_seat_nm"] > 8.0 and f["hips_floor_all_nm"] > 5.0
-    assert f["hips_ours_off_seat_nm"] >= f["hips_floor_off_seat_nm"] - 0.1  # nothing beats the floor
-    assert f["hips_ours_all_nm"] >= f["hips_floor_all_nm"] - 0.1
-    assert f["knees_ankles_floor_off_seat_nm"] < 0.5 and f["floor_lateral_force_change_n"] > 40.0
+    assert f["off_seat_frames"] > 400
+    assert residual["opensim"] > 10.0 and residual["correlation"] > 0.95
+    assert abs(residual["ours"] - residual["opensim"]) < 0.25 * residual["opensim"]
+    assert f["hips_floor_rise_nm"] > 8.0 and f["hips_floor_all_nm"] > 5.0
+    # nothing in exact equilibrium beats the floor (on the frames where our contacts reach it)
+    assert f["hips_ours_vs_plates_off_seat_exact_nm"] >= f["hips_floor_off_seat_exact_nm"] - 1e-6
+    assert f["knees_ankles_floor_off_seat_nm"] < 0.5
 
 
 def test_the_hips_are_at_their_floor_on_sts1(numbers):
     f = numbers["floor"]
-    assert f["off_seat_frames"] > 700
-    assert f["hips_ours_off_seat_nm"] < 1.05 * f["hips_floor_off_seat_nm"]  # 15.6 against 15.3
+    assert f["hips_ours_vs_plates_off_seat_nm"] < 1.05 * f["hips_floor_off_seat_nm"]  # 10.2 against 9.9
 
 
 def published_feet_range_pct() -> tuple[float, float]:

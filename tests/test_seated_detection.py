@@ -13,8 +13,9 @@ The pelvis is not the body's centre of mass, and the 15 % and the rule's thresho
 the plates are also read with a body nobody here wrote: ``a`` is the vertical acceleration of the
 centre of mass that OpenSim 4.6 computes for AddBiomechanics' scaled model
 (``Models/optimized_scale_and_markers.osim``) in AddBiomechanics' inverse kinematics
-(``IK/<trial>_ik.mot``), and the plates are read by OpenSim's own table reader. No line of the
-project takes part in that reading.
+(``IK/<trial>_ik.mot``), and the plates are read by OpenSim's own table reader
+(benchmarks/torque_floor.py ``opensim_body``). The only project code in that reading is the
+zero-lag 6 Hz low-pass of the coordinates (``posture.filters.lowpass``).
 """
 from __future__ import annotations
 
@@ -57,10 +58,7 @@ def _plates_reading(trial: str):
     pelvis = np.nanmean([capture.marker(m)[:, 2] for m in ("LASI", "RASI", "LPSI", "RPSI")], axis=0)
     b, a = butter(2, 6.0 / (capture.rate_hz / 2))
     accel = np.gradient(np.gradient(filtfilt(b, a, pelvis), 1 / capture.rate_hz), 1 / capture.rate_hz)
-    weight = MASS_KG * 9.81
-    on_seat = MASS_KG * (9.81 + accel) - feet > 0.15 * weight
-    feet_share = feet < 0.85 * weight
-    return capture, skeleton, motion, on_seat, feet_share
+    return capture, skeleton, motion, torque_floor.newton_seated(MASS_KG, accel, feet), feet < 0.85 * MASS_KG * 9.81
 
 
 @functools.cache
@@ -75,7 +73,7 @@ def _opensims_reading(trial: str):
 @pytest.mark.slow
 @pytest.mark.parametrize("trial", ["STS1", "STSAsym1", "STSweakLegs1"])
 def test_the_kinematic_rule_agrees_with_the_plates_read_with_opensims_body(trial):
-    """Measured: 98.1 % (STS1), 98.0 % (STSAsym1), 97.6 % (STSweakLegs1) of the frames. The rule's
+    """Measured: 98.4 % (STS1), 98.4 % (STSAsym1), 98.0 % (STSweakLegs1) of the frames. The rule's
     thresholds were set on STS1 against the pelvis-marker reading; the other two trials took no part."""
     capture, skeleton, motion, on_pelvis, _ = _plates_reading(trial)
     time, on_seat, feet_share, height = _opensims_reading(trial)
@@ -83,9 +81,9 @@ def test_the_kinematic_rule_agrees_with_the_plates_read_with_opensims_body(trial
     mask = seated_mask(joint_angles(skeleton, motion), body_cues(skeleton, motion))
     assert 0.35 < on_seat.mean() < 0.45  # five rises, about 40 % of the time on the seat
     assert np.mean(mask == on_seat) >= 0.95
-    assert np.mean(on_pelvis == on_seat) >= 0.98  # the pelvis markers' reading: 98.4-99.5 %
-    # the feet's raw share calls 256-280 frames seated that Newton does not: there OpenSim's centre
-    # of mass is 20 cm or more above where it is on the seat (0.63-0.65 m against 0.86-0.96 m):
+    assert np.mean(on_pelvis == on_seat) >= 0.98  # the pelvis markers' reading: 98.7-99.4 %
+    # the feet's raw share calls 258-280 frames seated that Newton does not: there OpenSim's centre
+    # of mass is 20 cm or more above where it is on the seat (95th percentile 0.63-0.65 m; 5th 0.86-0.87 m):
     # the body stands and begins to sit down, accelerating downwards, so the feet carry less
     raw_only = feet_share & ~on_seat
     seated = feet_share & on_seat
@@ -129,8 +127,14 @@ def test_with_force_plates_the_plates_decide(sts1):
     mask = result.angles["seated"].to_numpy(bool)
     assert result.summary["seated_source"] == "force plates"
     assert np.mean(mask == on_seat) >= 0.97
-    assert np.mean(mask == _opensims_reading("STS1")[1]) >= 0.97
     assert result.summary["status"] == "ok", result.summary["status_reasons"]
+
+
+@pytest.mark.slow
+def test_with_force_plates_the_rule_agrees_with_opensims_reading(sts1):
+    capture, skeleton, _, _, _ = sts1
+    mask = analyse_trial(capture, skeleton, grf=GRF).angles["seated"].to_numpy(bool)
+    assert np.mean(mask == _opensims_reading("STS1")[1]) >= 0.97  # measured 99.9 %
 
 
 CAPTURES = {  # standing, walking, sports: (file, subject)
