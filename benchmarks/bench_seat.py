@@ -45,7 +45,7 @@ from posture.torques import PLATE_THRESHOLD_N, _assign_plates, _foot_joints, con
 from posture.types import Motion
 from skeletons.osim import to_osim
 
-from .torque_floor import SUBJECT4, momentum_residual, off_seat, opensim_body, project_body, torque_floor
+from .torque_floor import CUTOFF_HZ, SUBJECT4, momentum_residual, off_seat, opensim_body, project_body, torque_floor
 
 STATIC1 = SUBJECT4 / "MarkerData/static1.trc"
 #: Subject4's documented body (data/demo/manifest_real.csv, sources in data/demo/SOURCES.md)
@@ -86,9 +86,10 @@ def flexion_columns(skeleton) -> dict[str, str]:
     return {g: f"torque_{by_q[skeleton.joints[g][0]]}_nm" for g in JOINTS}
 
 
-def opensim_inverse_dynamics(skeleton, motion: Motion, grf: Path, rotation: np.ndarray, workdir: Path,
+def opensim_inverse_dynamics(skeleton, motion: Motion, plates: list[dict], workdir: Path,
                              cutoff_hz: float = 6.0) -> tuple[pd.DataFrame, float]:
-    """OpenSim 4.6 inverse dynamics of ``motion`` with the plates of ``grf`` on the exported model.
+    """OpenSim 4.6 inverse dynamics of ``motion`` with ``plates`` (``posture.torques.plates_at`` at the
+    motion's frames, lab axes) on the exported model.
 
     Returns the generalised forces (``<coordinate>_moment`` / ``_force`` columns, one row per frame)
     and the tool's run time, s.
@@ -99,8 +100,6 @@ def opensim_inverse_dynamics(skeleton, motion: Motion, grf: Path, rotation: np.n
     workdir.mkdir(parents=True, exist_ok=True)
     (workdir / "model.osim").write_text(to_osim(skeleton))
     write_mot(workdir / "coordinates.mot", coordinates_table(skeleton, motion), in_degrees=True)
-    time_grf, plates = read_grf(grf, rotation=rotation)
-    plates = plates_at(time_grf, plates, motion.time_s)
     model, data = skeleton.model, skeleton.model.createData()
     feet = _foot_joints(skeleton)
     body_of = {feet[s]: f"foot_{s}" for s in feet}
@@ -190,48 +189,43 @@ def trial_case(workdir: Path, trial: str = "STS1") -> TrialCase:
     start = time.perf_counter()
     estimated, contacts = joint_torques(skeleton, motion, seated=seated, seat=seat)
     ours_s = time.perf_counter() - start
-    with_plates, _ = joint_torques(skeleton, motion, seated=seated, seat=seat, grf=grf_path, grf_rotation=rotation)
-    raw, peer_s = opensim_inverse_dynamics(skeleton, motion, grf_path, rotation, workdir / "opensim_id")
+    grf = read_grf(grf_path, rotation=rotation)
+    plates = plates_at(*grf, motion.time_s)
+    with_plates, _ = joint_torques(skeleton, motion, seated=seated, seat=seat, grf=grf)
+    raw, peer_s = opensim_inverse_dynamics(skeleton, motion, plates, workdir / "opensim_id")
     n = min(len(raw), motion.n_frames)
     peer = pd.DataFrame({"time_s": raw["time"].to_numpy()[:n]})
     for ours, (coordinate, sign) in coordinate_map(skeleton).items():
         peer[ours] = sign * raw[f"{coordinate}_moment"].to_numpy()[:n]
-    time_grf, plates = read_grf(grf_path, rotation=rotation)
-    measured = sum(p["force"][:, 2] for p in plates_at(time_grf, plates, motion.time_s))
-    model, data = skeleton.model, skeleton.model.createData()
-    q, v, _ = smooth_motion(model, motion.q, capture.rate_hz, 6.0)
-    speed = np.empty(len(q))
-    for t in range(len(q)):
-        pin.centerOfMass(model, data, q[t], v[t])
-        speed[t] = np.linalg.norm(data.vcom[0])
+    measured = sum(p["force"][:, 2] for p in plates)
+    smoothed = smooth_motion(skeleton.model, motion.q, capture.rate_hz, CUTOFF_HZ)
+    com, momentum = project_body(skeleton, smoothed[0], smoothed[1], rotation)
+    speed = np.linalg.norm(momentum[:, 3:], axis=1) / SUBJECT.mass_kg  # the centre of mass's
     quiet = seated & (measured > PLATE_THRESHOLD_N) & (speed < QUIET_SPEED_M_S)
-    off_seat, floor, residual = _floor(trial, skeleton, motion, capture.rate_hz, rotation,
-                                       plates_at(time_grf, plates, motion.time_s))
+    off_seat, floor, residual = _floor(trial, skeleton, motion, smoothed, (com, momentum), plates)
     return TrialCase(skeleton, motion, seated, quiet, seat, estimated.iloc[:n], contacts.iloc[:n], with_plates.iloc[:n],
                      peer, raw, measured[:n], SUBJECT.mass_kg * 9.81, ours_s / motion.n_frames, peer_s / n,
                      off_seat[:n], floor.iloc[:n], residual)
 
 
-def _floor(trial: str, skeleton, motion: Motion, rate_hz: float, rotation: np.ndarray, plates: list[dict]):
+def _floor(trial: str, skeleton, motion: Motion, smoothed: tuple, ours: tuple, plates: list[dict]):
     """Frames where only the feet can push (``torque_floor.off_seat``), the leg torques' floor there,
-    and the sagittal moment the plates leave unexplained on them with OpenSim's body and with ours."""
+    and the sagittal moment the plates leave unexplained on them with OpenSim's body and with ours
+    (``ours``: the skeleton's centre of mass and momentum, ``project_body``)."""
     body = opensim_body(trial)
     loaded = [p["force"][:, 2] > PLATE_THRESHOLD_N for p in plates if p["force"][:, 2].max() > PLATE_THRESHOLD_N]
     off = np.zeros(motion.n_frames, bool)
     found = off_seat(body, np.all(loaded, axis=0))
     off[:found.size] = found
     n = found.size
-    floor = pd.DataFrame(index=range(motion.n_frames))
-    for groups in FLOOR_GROUPS.values():  # each group's own least change: a bound on that group alone
-        columns = [flexion_columns(skeleton)[g] for g in groups]
-        coordinates = tuple(c.removeprefix("torque_").removesuffix("_nm") for c in columns)
-        changes, _ = torque_floor(skeleton, motion, plates, off, coordinates, rate_hz)
-        floor[columns] = changes
-    com, momentum = project_body(skeleton, motion, rate_hz, rotation)
+    columns = {name: [flexion_columns(skeleton)[g] for g in groups] for name, groups in FLOOR_GROUPS.items()}
+    coordinates = {name: tuple(c.removeprefix("torque_").removesuffix("_nm") for c in cols) for name, cols in columns.items()}
+    changes = torque_floor(skeleton, smoothed, plates, off, coordinates)
+    floor = pd.DataFrame(np.hstack([changes[name] for name in columns]), columns=sum(columns.values(), []))
     residual = {}
     for name, (t, c, h, m) in {"opensim": (body.time_s, body.com_m, body.momentum, body.mass_kg),
-                               "ours": (motion.time_s - motion.time_s[0] + body.time_s[0], com, momentum, SUBJECT.mass_kg)}.items():
-        _, moment = momentum_residual(t[:n], c[:n], h[:n], m, trial)
+                               "ours": (motion.time_s - motion.time_s[0] + body.time_s[0], *ours, SUBJECT.mass_kg)}.items():
+        _, moment = momentum_residual(t[:n], c[:n], h[:n], m, body.plates)
         residual[name] = moment[:, 2]  # about the mediolateral axis (GRF axes: x forward, y up, z right)
     r = {k: float(np.sqrt(np.mean(v[found] ** 2))) for k, v in residual.items()}
     r["correlation"] = float(np.corrcoef(residual["opensim"][found], residual["ours"][found])[0, 1])
@@ -278,13 +272,11 @@ def _seated_heels(c: TrialCase) -> dict:
     (the heel's gate, ``posture.contacts.HEEL_GATE_M``, acts above 20 mm)."""
     solver = SupportSolver(c.skeleton, c.seat)
     model, data = c.skeleton.model, c.skeleton.model.createData()
-    heels = {n.contact[-1]: i for i, n in enumerate(solver.nodes) if n.surface == "floor" and n.role == "heel"}
-    normal = np.asarray(c.seat.floor.normal, float)
+    heels = [next(i for i, n in enumerate(solver.nodes) if n.contact == f"foot_{s}" and n.role == "heel") for s in "lr"]
     heights = []
     for t in np.flatnonzero(c.seated):
         pin.forwardKinematics(model, data, c.motion.q[t])
-        points = solver.positions(data)
-        heights.append([(points[heels[s]] - c.seat.floor.point_m) @ normal for s in ("l", "r")])
+        heights.append(solver.above_floor(solver.positions(data))[heels])
     h = 1000 * np.array(heights).reshape(-1, 2)
     return {s: {"min": float(h[:, k].min()), "median": float(np.median(h[:, k])), "p99": float(np.percentile(h[:, k], 99))}
             for k, s in enumerate(("l", "r"))}
@@ -299,15 +291,17 @@ def _floor_summary(c: TrialCase) -> dict:
     exact = c.off_seat[:n] & (c.contacts["residual_n"].to_numpy()[:n] < 1e-3)  # ours in exact equilibrium
     out = {"off_seat_frames": int(c.off_seat[:n].sum()), "off_seat_frames_exact": int(exact.sum()),
            "residual_moment_off_seat_nm": c.residual_moment_nm}
+    flexion = flexion_columns(c.skeleton)
+    frame_sets = {"off_seat": c.off_seat[:n], "off_seat_exact": exact, "rise": ~c.seated[:n], "all": np.ones(n, bool)}
     for name, groups in FLOOR_GROUPS.items():
-        cols = [flexion_columns(c.skeleton)[g] for g in groups]
+        cols = [flexion[g] for g in groups]
         floor = c.floor[cols].to_numpy()[:n]
         est = c.estimated[cols].to_numpy()[:n]
-        for frames, label in ((c.off_seat[:n], "off_seat"), (exact, "off_seat_exact"), (~c.seated[:n], "rise"),
-                              (np.ones(n, bool), "all")):
+        vs_opensim, vs_plates = est - c.peer[cols].to_numpy(), est - c.with_plates[cols].to_numpy()[:n]
+        for label, frames in frame_sets.items():
             out[f"{name}_floor_{label}_nm"] = rms(floor[frames], 0.0)
-            out[f"{name}_ours_{label}_nm"] = rms(est[frames] - c.peer[cols].to_numpy()[frames], 0.0)
-            out[f"{name}_ours_vs_plates_{label}_nm"] = rms(est[frames] - c.with_plates[cols].to_numpy()[:n][frames], 0.0)
+            out[f"{name}_ours_{label}_nm"] = rms(vs_opensim[frames], 0.0)
+            out[f"{name}_ours_vs_plates_{label}_nm"] = rms(vs_plates[frames], 0.0)
     return out
 
 

@@ -32,7 +32,8 @@ import numpy as np
 import pinocchio as pin
 
 from posture.contacts import external_forces
-from posture.filters import lowpass, smooth_motion
+from posture.filters import lowpass
+from posture.seated import GRAVITY_M_S2, SEAT_SHARE_MIN  # the seated reading's 15 % (the feet carry < 85 %)
 from posture.torques import _assign_plates, _foot_joints
 
 from .common import DATA
@@ -42,13 +43,10 @@ SUBJECT4 = DATA / "mocap/nimblephysics/data/grf/Subject4"
 OPENSIM_MODEL = SUBJECT4 / "Models/optimized_scale_and_markers.osim"
 #: low-pass of the coordinates before differentiation, Hz (OpenSim ID's setting in bench_seat)
 CUTOFF_HZ = 6.0
-#: share of body weight the seat must carry for a frame to be seated (the feet carry < 85 %)
-SEAT_SHARE_MIN = 0.15
 #: centre of mass this far above its seated height (95th percentile): off the chair, m
 CLEAR_OF_SEAT_M = 0.10
 #: singular values below this share of the largest are treated as zero in the floor's solves
 RCOND = 1e-9
-GRAVITY = 9.81
 
 
 @dataclass(frozen=True)
@@ -61,12 +59,13 @@ class OpenSimReading:
     com_m: np.ndarray         # (T, 3) OpenSim's whole-body centre of mass, GRF axes
     momentum: np.ndarray      # (T, 6) angular (about the COM) and linear momentum, GRF axes
     mass_kg: float
+    plates: tuple             # (time, columns) of the trial's GRF file (``plates_table``)
 
 
 def newton_seated(mass_kg: float, accel_m_s2: np.ndarray, feet_n: np.ndarray) -> np.ndarray:
     """(T,) bool: the seat carries over ``SEAT_SHARE_MIN`` of body weight, ``m (g + a) - F_feet``."""
-    weight = mass_kg * GRAVITY
-    return mass_kg * (GRAVITY + np.asarray(accel_m_s2, float)) - np.asarray(feet_n, float) > SEAT_SHARE_MIN * weight
+    weight = mass_kg * GRAVITY_M_S2
+    return mass_kg * (GRAVITY_M_S2 + np.asarray(accel_m_s2, float)) - np.asarray(feet_n, float) > SEAT_SHARE_MIN * weight
 
 
 def plates_table(trial: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -110,10 +109,12 @@ def opensim_body(trial: str) -> OpenSimReading:
         com[i] = [c.get(k) for k in range(3)]
         central = matter.calcSystemCentralMomentum(state)  # (angular about the COM, linear), ground
         momentum[i] = [central.get(0).get(k) for k in range(3)] + [central.get(1).get(k) for k in range(3)]
-    time_grf, columns = plates_table(trial)
+    plates = plates_table(trial)
+    time_grf, columns = plates
     feet = np.interp(time, time_grf, sum(columns[f"ground_force_{k}_vy"] for k in _plate_numbers(columns)))
     accel = np.gradient(np.gradient(com[:, 1], 1.0 / rate), 1.0 / rate)
-    return OpenSimReading(time, newton_seated(mass, accel, feet), feet < 0.85 * mass * GRAVITY, com, momentum, mass)
+    return OpenSimReading(time, newton_seated(mass, accel, feet), feet < 0.85 * mass * GRAVITY_M_S2, com, momentum, mass,
+                          plates)
 
 
 def off_seat(body: OpenSimReading, feet_loaded: np.ndarray) -> np.ndarray:
@@ -127,10 +128,10 @@ def off_seat(body: OpenSimReading, feet_loaded: np.ndarray) -> np.ndarray:
 
 
 def momentum_residual(time_s: np.ndarray, com_m: np.ndarray, momentum: np.ndarray, mass_kg: float,
-                      trial: str) -> tuple[np.ndarray, np.ndarray]:
-    """(T, 3) force and (T, 3) moment about the centre of mass that the plates leave unexplained
-    (GRF axes, y up): ``dp/dt - m g - F`` and ``dH/dt - sum (p_k - c) x F_k - M_k``."""
-    time_grf, columns = plates_table(trial)
+                      plates: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """(T, 3) force and (T, 3) moment about the centre of mass that the plates (``plates_table``)
+    leave unexplained (GRF axes, y up): ``dp/dt - m g - F`` and ``dH/dt - sum (p_k - c) x F_k - M_k``."""
+    time_grf, columns = plates
 
     def column(k: str, stem: str) -> np.ndarray:
         return np.stack([np.interp(time_s, time_grf, columns[f"ground_force_{k}_{stem}{a}"]) for a in "xyz"], axis=1)
@@ -139,16 +140,16 @@ def momentum_residual(time_s: np.ndarray, com_m: np.ndarray, momentum: np.ndarra
     force = sum(column(k, "v") for k in plates)
     moment = sum(np.cross(column(k, "p") - com_m, column(k, "v")) + column(k, "m") for k in plates)
     dt = float(np.median(np.diff(time_s)))
-    gravity = np.array([0.0, -GRAVITY, 0.0]) * mass_kg
+    gravity = np.array([0.0, -GRAVITY_M_S2, 0.0]) * mass_kg
     return (np.gradient(momentum[:, 3:], dt, axis=0) - gravity - force,
             np.gradient(momentum[:, :3], dt, axis=0) - moment)
 
 
-def project_body(skeleton, motion, rate_hz: float, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The fitted skeleton's centre of mass (T, 3) and central momentum (T, 6: angular, linear),
-    in the GRF file's axes (``rotation``: file -> lab, the capture reader's)."""
+def project_body(skeleton, q: np.ndarray, v: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The fitted skeleton's centre of mass (T, 3) and central momentum (T, 6: angular, linear) at the
+    smoothed configurations and velocities ``q``, ``v`` (``posture.filters.smooth_motion`` at
+    ``CUTOFF_HZ``), in the GRF file's axes (``rotation``: file -> lab, the capture reader's)."""
     model, data = skeleton.model, skeleton.model.createData()
-    q, v, _ = smooth_motion(model, motion.q, rate_hz, CUTOFF_HZ)
     com = np.empty((len(q), 3))
     momentum = np.empty((len(q), 6))
     for t in range(len(q)):
@@ -158,23 +159,21 @@ def project_body(skeleton, motion, rate_hz: float, rotation: np.ndarray) -> tupl
     return com, momentum
 
 
-def torque_floor(skeleton, motion, plates: list[dict], frames: np.ndarray, coordinates: tuple[str, ...],
-                 rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
-    """The least change of those joint torques that exact equilibrium forces on any foot loads,
-    against the torques with the plates, at ``frames`` where both feet are on the plates (0
-    elsewhere: a frame with a loaded seat or one foot off is not bounded here).
+def torque_floor(skeleton, smoothed: tuple[np.ndarray, np.ndarray, np.ndarray], plates: list[dict],
+                 frames: np.ndarray, groups: dict[str, tuple[str, ...]]) -> dict[str, np.ndarray]:
+    """Per group of coordinates, the least change of their joint torques that exact equilibrium
+    forces on any foot loads, against the torques with the plates, at ``frames`` where both feet are
+    on the plates (0 elsewhere: a frame with a loaded seat or one foot off is not bounded here). Each
+    group is minimised on its own, so each is a bound on that group alone.
 
-    ``plates``: ``posture.torques.plates_at`` of the trial's plates at the motion's frames.
-
-    Returns (T, len(coordinates)) the torque changes, N.m, and (T, 2, 3) the change of each foot's
-    force (left, right; lab axes, N) in the minimising loads found (the minimum-norm one, in wrench
-    coordinates about the lab origin: not the least sideways or internal force that would do)."""
+    ``smoothed``: (q, v, a) of ``posture.filters.smooth_motion`` at ``CUTOFF_HZ``; ``plates``:
+    ``posture.torques.plates_at`` of the trial's plates at the motion's frames; ``groups``: name ->
+    coordinates. Returns name -> (T, len(coordinates)) torque changes, N.m."""
     model, data = skeleton.model, skeleton.model.createData()
-    q, v, a = smooth_motion(model, motion.q, rate_hz, CUTOFF_HZ)
+    q, v, a = smoothed
     feet = _foot_joints(skeleton)
-    columns = [model.joints[model.getJointId(c)].idx_v for c in coordinates]
-    out = np.zeros((len(q), len(coordinates)))
-    forces = np.zeros((len(q), 2, 3))
+    columns = {g: [model.joints[model.getJointId(c)].idx_v for c in cs] for g, cs in groups.items()}
+    out = {g: np.zeros((len(q), len(cs))) for g, cs in groups.items()}
     for t in np.flatnonzero(frames):
         pin.forwardKinematics(model, data, q[t])
         measured = _assign_plates(plates, t, data, feet)
@@ -184,16 +183,15 @@ def torque_floor(skeleton, motion, plates: list[dict], frames: np.ndarray, coord
         h = pin.rnea(model, data, q[t], v[t], a[t], external_forces(model, data, [feet[s] for s in measured], *wrench))
         pin.computeJointJacobians(model, data, q[t])
         jac = [pin.getJointJacobian(model, data, feet[s], pin.WORLD) for s in ("l", "r")]
-        root = np.hstack([j[:, :6].T for j in jac])          # (6, 12): the root's share of a foot wrench
-        change = -np.hstack([j[:, columns].T for j in jac])   # (k, 12): the compared torques' change
+        root = np.hstack([j[:, :6].T for j in jac])  # (6, 12): the root's share of a foot wrench
         d0 = np.linalg.lstsq(root, h[:6], rcond=RCOND)[0]
         _, s, vt = np.linalg.svd(root)
         null = vt[int(np.sum(s > RCOND * s[0])):].T
-        z = np.linalg.lstsq(change @ null, -(change @ d0), rcond=RCOND)[0]
-        d = d0 + null @ z
-        out[t] = change @ d
-        forces[t] = d.reshape(2, 6)[:, :3]  # a pin.Force vector: linear part first
-    return out, forces
+        for g, cols in columns.items():
+            change = -np.hstack([j[:, cols].T for j in jac])  # (k, 12): the group's torque change
+            z = np.linalg.lstsq(change @ null, -(change @ d0), rcond=RCOND)[0]
+            out[g][t] = change @ (d0 + null @ z)
+    return out
 
 
 __all__ = ["OpenSimReading", "opensim_body", "off_seat", "newton_seated", "momentum_residual", "project_body",

@@ -389,10 +389,10 @@ class SupportSolver:
         depth = FOAM_SINK_M if foam else IT_COMPRESSION_M
         self._spring_n = IT_LOAD_SHARE * self.weight_n / (per_side * (1.0 / IT_TISSUE_M) * depth ** self.exponent)
         self._feet = {s: [i for i, n in enumerate(nodes) if n.contact == f"foot_{s}"] for s in ("l", "r")}
-        self._heel = np.array([n.surface == "floor" and n.role == "heel" for n in nodes], bool)
-        #: the heel's gate needs the floor the subject stood on (an estimated or default seat); a package's
-        #: floor is one plane through the accelerator heel point, and a footrest may lie above it
-        self._heel_gate = seat.source != "package"
+        #: the heels the gate acts on: it needs the floor the subject stood on (an estimated or default seat);
+        #: a package's floor is one plane through the accelerator heel point, and a footrest may lie above it
+        self._gated_heels = np.array([n.surface == "floor" and n.role == "heel" and seat.source != "package"
+                                      for n in nodes], bool)
         self._floor_point = np.asarray(seat.floor.point_m, float)
         self._floor_normal = _unit(seat.floor.normal)
         model = skeleton.model
@@ -404,6 +404,10 @@ class SupportSolver:
     def positions(self, data: pin.Data) -> np.ndarray:
         """(K, 3) world positions of the nodes' points at the placements in ``data``."""
         return np.array([data.oMi[n.joint].act(p) for n, p in zip(self.nodes, self._local)]).reshape(len(self.nodes), 3)
+
+    def above_floor(self, points: np.ndarray) -> np.ndarray:
+        """(K,) height of each of ``points`` (the nodes' ``positions``) above the seat's floor plane, m."""
+        return (np.asarray(points, float) - self._floor_point) @ self._floor_normal
 
     def _shapes(self, data: pin.Data, points: np.ndarray, active: np.ndarray,
                 loads: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray, float | None]:
@@ -466,9 +470,9 @@ class SupportSolver:
         active = np.array([(surfaces or {}).get(s, True) for s in self.surface], bool)
         if (active & self._tuberosity).any() and not self._at_pan(points):
             active &= self.surface != "pan"
-        heels = self._heel & active
-        if self._heel_gate and heels.any() and (active & (self.surface == "pan")).any():  # only where it can touch
-            active &= ~(heels & ((points - self._floor_point) @ self._floor_normal > HEEL_GATE_M))
+        heels = self._gated_heels & active
+        if heels.any() and (active & (self.surface == "pan")).any():  # a heel pushes only where it can touch
+            active &= ~(heels & (self.above_floor(points) > HEEL_GATE_M))
         back = self.surface == "backrest"
         if back.any():  # a backrest pushes only where the back is at it (AnyBody's gate)
             d = (points - np.asarray(self.seat.backrest.point_m, float)) @ np.asarray(self.seat.backrest.normal, float)

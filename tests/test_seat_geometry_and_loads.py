@@ -137,7 +137,7 @@ def test_a_seated_foot_with_its_heel_raised_stands_on_its_ball(skeleton, plantar
     pin.forwardKinematics(model, data, q)
     points = solver.positions(data)
     heel, ball = (next(i for i, n in enumerate(solver.nodes) if n.contact == "foot_l" and n.role == r) for r in ("heel", "ball"))
-    raised = (points[heel] - seat.floor.point_m) @ seat.floor.normal
+    raised = solver.above_floor(points)[heel]
     assert sol.residual_n < 1e-6 and sol.forces[ball, 2] > 0.02 * skeleton.subject.mass_kg * 9.81
     if raised > HEEL_GATE_M:
         assert sol.forces[heel, 2] == 0.0
@@ -266,7 +266,7 @@ def test_a_heel_on_a_raised_footrest_still_pushes(skeleton):
     sol = solver.solve(model, data, q, pin.computeGeneralizedGravity(model, data, q).copy())
     pin.forwardKinematics(model, data, q)
     heel = next(i for i, n in enumerate(solver.nodes) if n.contact == "foot_l" and n.role == "heel")
-    assert (solver.positions(data)[heel] - seat.floor.point_m) @ seat.floor.normal > HEEL_GATE_M
+    assert solver.above_floor(solver.positions(data))[heel] > HEEL_GATE_M
     assert sol.forces[heel, 2] > 1.0
 
 

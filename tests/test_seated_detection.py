@@ -120,10 +120,17 @@ def test_the_kinematic_rule_agrees_with_the_plates_on_95_percent_of_sts1(sts1):
     assert np.mean(mask == on_seat) > np.mean(old == on_seat) + 0.04
 
 
+@functools.cache
+def _with_plates():
+    """STS1 processed with its plates (both plate tests read it)."""
+    capture, skeleton, *_ = _plates_reading("STS1")
+    return analyse_trial(capture, skeleton, grf=GRF)
+
+
 @pytest.mark.slow
 def test_with_force_plates_the_plates_decide(sts1):
-    capture, skeleton, _, on_seat, _ = sts1
-    result = analyse_trial(capture, skeleton, grf=GRF)
+    on_seat = sts1[3]
+    result = _with_plates()
     mask = result.angles["seated"].to_numpy(bool)
     assert result.summary["seated_source"] == "force plates"
     assert np.mean(mask == on_seat) >= 0.97
@@ -131,9 +138,8 @@ def test_with_force_plates_the_plates_decide(sts1):
 
 
 @pytest.mark.slow
-def test_with_force_plates_the_rule_agrees_with_opensims_reading(sts1):
-    capture, skeleton, _, _, _ = sts1
-    mask = analyse_trial(capture, skeleton, grf=GRF).angles["seated"].to_numpy(bool)
+def test_with_force_plates_the_rule_agrees_with_opensims_reading():
+    mask = _with_plates().angles["seated"].to_numpy(bool)
     assert np.mean(mask == _opensims_reading("STS1")[1]) >= 0.97  # measured 99.9 %
 
 
