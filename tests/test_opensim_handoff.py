@@ -105,13 +105,14 @@ OPENSIM_REFERENCE_099 = LARGE + ("ankle_angle_l", "ankle_angle_r", "hip_adductio
                                  "pelvis_rotation")
 
 
-def opensim_reference_ik(trc: Path, out: Path) -> dict:
-    """OpenSim 4.6's InverseKinematicsTool with AddBiomechanics' own reference model on a trial's TRC: the
-    reference solution as OpenSim reads that model (the bundled ``*_ik.mot`` are not, see the tests below)."""
+def opensim_reference_ik(trc: Path, out: Path, model_file: Path = AB_MODEL) -> dict:
+    """OpenSim 4.6's InverseKinematicsTool with AddBiomechanics' own reference model (or ``model_file``) on a
+    trial's TRC: the reference solution as OpenSim reads that model (the bundled ``*_ik.mot`` are not, see
+    the tests below)."""
     osim = pytest.importorskip("opensim")
     osim.Logger.setLevelString("error")
     out.mkdir()
-    model = osim.Model(str(AB_MODEL))
+    model = osim.Model(str(model_file))
     model.initSystem()
     tool = osim.InverseKinematicsTool()
     tool.setModel(model)
@@ -232,3 +233,77 @@ def test_the_reference_solution_is_not_opensims_reading_of_its_own_model(tmp_pat
     as_solved = _replayed_marker_rms_m(osim, tmp_path / "reversed.osim")
     assert as_documented > 0.025
     assert as_solved < 0.011
+
+
+def _trunk_pitch_deg(mot) -> np.ndarray:
+    """The trunk's sagittal turn in the lab as a model's coordinates give it (OpenSim's signs: extension
+    positive): the pelvis's tilt plus every extension between the pelvis and the arms' parent."""
+    return (mot["pelvis_tilt"] + mot["lumbar_extension"] + (mot["thorax_extension"] if "thorax_extension" in mot
+                                                              else 0.0)).to_numpy()
+
+
+def _torso_markers_pitch_deg() -> np.ndarray:
+    """The sagittal turn of STS1's five torso markers (C7, the two sternum and the two shoulder markers,
+    the reference model's torso set) as a rigid cloud, from frame 0 (Kabsch): what the markers alone say
+    the trunk does, with no model. Extension positive, as OpenSim's."""
+    from posture.io import read_capture
+
+    cap = read_capture(STS1)
+    labels = list(cap.labels)
+    cloud = np.stack([cap.positions_m[:, labels.index(n)] for n in ("C7", "LSTN", "RSTN", "LSHO", "RSHO")], axis=1)
+    first = cloud[0] - cloud[0].mean(axis=0)
+    pitch = []
+    for frame in cloud:
+        u, _, vt = np.linalg.svd((frame - frame.mean(axis=0)).T @ first)
+        rot = u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt
+        pitch.append(np.degrees(np.arctan2(rot[2, 0], rot[0, 0])))  # z up, y lateral: a turn about y
+    return np.array(pitch)
+
+
+@pytest.mark.slow
+def test_the_arms_flexion_differs_from_the_reference_by_the_trunk_alone(handoff, opensim_reference):
+    """Why arm_flex (sd 13-15 degrees on this trial) reaches only r 0.92 / 0.94 against OpenSim's own IK
+    with the reference model (ran): the humerus is measured from the trunk, and the two trunks turn
+    differently. With the reference's trunk pitch put in place of ours, our arm_flex correlates 0.997 /
+    0.998 with the reference's. Of the two trunks, ours turns as the torso's own five markers do (slope
+    1.06 on their rigid turn), while the reference's one-joint torso, pivoting on the pelvis at L5/S1,
+    overshoots them by 39 % (slope 1.39; it correlates a little better, 0.989 against our 0.977). A check
+    of what the criterion compares, with the markers as the only independent party."""
+    ours, ref = handoff["ours"], opensim_reference["ik"]
+    t_ours, t_ref = _trunk_pitch_deg(ours), _trunk_pitch_deg(ref)
+    for side in ("l", "r"):
+        arm = f"arm_flex_{side}"
+        assert np.corrcoef(ours[arm], ref[arm])[0, 1] < 0.97
+        assert np.corrcoef(ours[arm], ref[arm] + t_ref - t_ours)[0, 1] >= 0.99
+    markers = _torso_markers_pitch_deg()
+    slope_ours, slope_ref = np.polyfit(markers, t_ours, 1)[0], np.polyfit(markers, t_ref, 1)[0]
+    assert 0.9 < slope_ours < 1.2 and slope_ref > 1.3, (slope_ours, slope_ref)
+    assert np.corrcoef(markers, t_ours)[0, 1] > 0.97
+
+
+@pytest.mark.slow
+def test_opensims_own_model_misses_the_criterion_with_its_markers_moved_5_mm(handoff, opensim_reference):
+    """What 'every shared coordinate r >= 0.99' asks of two models: the reference model against itself,
+    with each of its 49 markers moved by a random 5 mm (sd per axis, seed 0) in its body, solved by the
+    same OpenSim IK on the same file. The small coordinates part first: ran, 28 of 31 reach 0.99
+    (pro_sup_l 0.958, pelvis_list 0.977, pro_sup_r 0.983); with 10 mm, 19-22 of 31 over two seeds, and
+    pelvis_list 0.90-0.91, as ours (0.91). Ours reaches 12 of 31. On the small coordinates the criterion
+    measures where two models put their markers as much as the models (how far our registration lies
+    from the reference model's placements is not measured here)."""
+    osim = pytest.importorskip("opensim")
+    model = osim.Model(str(AB_MODEL))
+    rng = np.random.default_rng(0)
+    markers = model.getMarkerSet()
+    for i in range(markers.getSize()):
+        marker = markers.get(i)
+        loc, d = marker.get_location(), rng.normal(0.0, 0.005, 3)
+        marker.set_location(osim.Vec3(loc.get(0) + d[0], loc.get(1) + d[1], loc.get(2) + d[2]))
+    moved_file = handoff["work"] / "reference_moved_5mm.osim"
+    model.printToXML(str(moved_file))
+    moved = opensim_reference_ik(STS1, handoff["work"] / "reference_moved_5mm", model_file=moved_file)["ik"]
+    ref, ours = opensim_reference["ik"], handoff["ours"]
+    shared = [c for c in ours.columns[1:] if c in ref.columns and c in handoff["addb"].columns]
+    r = {c: float(np.corrcoef(moved[c], ref[c])[0, 1]) for c in shared}
+    assert len(shared) == 31
+    assert 24 <= sum(v >= 0.99 for v in r.values()) <= 30, sorted(r.items(), key=lambda kv: kv[1])[:5]
+    assert r["pelvis_list"] < 0.99 and min(r[c] for c in LARGE) > 0.999
