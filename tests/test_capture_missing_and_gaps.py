@@ -99,9 +99,34 @@ def test_duplicate_labels_renamed_with_a_warning(tmp_path):
 
 
 def test_duplicates_in_a_real_c3d():
+    """type-2a.c3d's second RANK, RKNE, LANK and LKNE are empty: the warning says so and that nothing is to be done
+    (it sent the user to 'posture inspect', the command that printed it, and did not say which copy was which)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         c = read_capture(MOCAP / "BTKData/Input/C3DSamples/c3d.org/sample10/type-2a.c3d")
-    assert any("type-2a.c3d: 4 duplicate marker labels renamed" in str(w.message) for w in caught)
+    [warning] = [str(w.message) for w in caught if "duplicate marker labels" in str(w.message)]
+    assert warning == ("type-2a.c3d: 4 duplicate marker labels renamed (RANK->RANK_2, RKNE->RKNE_2, LANK->LANK_2, "
+                       "LKNE->LKNE_2); RANK_2, RKNE_2, LANK_2, LKNE_2 have no samples and are left out, and posture "
+                       "reads the first of each, which has its samples (RANK, RKNE, LKNE, LANK, 130 of 360 frames "
+                       "each): nothing to do.")
     assert {"RANK", "RANK_2", "LKNE", "LKNE_2"} <= set(c.labels)
     assert c.missing_fraction == pytest.approx(0.697, abs=0.01)  # SOURCES.md: about 70 % missing
+
+
+@pytest.mark.parametrize("first, beside", [
+    ("empty", "LKNE has none"),     # the copy holds the samples: posture reads the empty one as LKNE
+    ("5 cm away", "5.0 cm from LKNE"),
+])
+def test_a_duplicate_with_samples_beside_a_named_marker_says_how_to_have_it_read(tmp_path, first, beside):
+    p = _smooth(10, 3)
+    p[:, 0] = np.nan if first == "empty" else p[:, 1] + [0.0, 0.05, 0.0]
+    path = write_trc(tmp_path / "dup.trc", _capture(p, ["LKNE", "Subject:LKNE", "probe"]))
+    with pytest.warns(CaptureWarning) as caught:
+        c = read_capture(path, up_axis="z")
+    [warning] = [str(w.message) for w in caught if "duplicate marker labels" in str(w.message)]
+    assert warning == (
+        f"dup.trc: 1 duplicate marker labels renamed (LKNE->LKNE_2); copies with samples beside a marker posture reads "
+        f"by its label: LKNE_2 10 of 10 frames, {beside}. Posture reads the first of each by the label and a copy only "
+        "as an extra marker (on the segment it moves with): if a copy is the real marker, rename the labels apart in "
+        "the capture software and export the file again (posture has no option to pick a copy).")
+    assert c.labels == ("LKNE", "LKNE_2", "probe")

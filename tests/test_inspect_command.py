@@ -40,6 +40,16 @@ def test_inspect_file_row_for_a_good_and_a_bad_file():
     assert bad["format"] == "c3d" and bad["reader"] is None
 
 
+def test_duplicate_labels_say_which_copy_has_the_samples_not_to_run_inspect(cli):
+    """type-2a.c3d's warning under the table told the user to 'check which is which with posture inspect'."""
+    r = cli(MOCAP / "BTKData/Input/C3DSamples/c3d.org/sample10/type-2a.c3d")
+    [line] = [l for l in r.stderr.splitlines() if "duplicate marker labels" in l]
+    assert line.endswith("RANK_2, RKNE_2, LANK_2, LKNE_2 have no samples and are left out, and posture reads the "
+                         "first of each, which has its samples (RANK, RKNE, LKNE, LANK, 130 of 360 frames each): "
+                         "nothing to do.")
+    assert "posture inspect" not in line
+
+
 def test_json_over_a_folder(tmp_path, cli):
     folder = tmp_path / "trials"
     shutil.copytree(TRC_DIR, folder)

@@ -13,7 +13,8 @@ Everything that reads or writes a measurement file lives here, below the analysi
 The format readers (``_c3d``, ``_trc``, ``_wide_csv``) and their helpers (``_c3d_readers``: ezc3d and
 the ``c3d`` package; ``_c3d_checks``: a reading against the header, the parameters and the file size;
 ``_c3d_guard``: the child process with its time and memory limits; ``_c3d_header``; ``_units``;
-``_plausible``: a body's size, a capture volume, a frame rate; ``_frames``; ``_raw``) are private to
+``_plausible``: a body's size, a capture volume, a frame rate; ``_duplicates``: labels a file repeats; ``_frames``;
+``_raw``) are private to
 this package. The names are
 imported on first use, so a command that only reads a TRC file imports neither pandas nor scipy.
 """

@@ -19,6 +19,7 @@ from skeletons.markers import match_markerset, model_output_labels, registry, st
 
 from ._c3d import read_c3d, write_c3d_file
 from ._c3d_guard import DEFAULT_TIMEOUT_S
+from ._duplicates import duplicates_warning, rename_duplicates
 from ._frames import OPENSIM_TO_PROJECT, describe_rotation, file_to_project
 from ._plausible import check_rate, mask_outside_volume
 from ._raw import RawCapture
@@ -85,31 +86,6 @@ def _read_raw(path: Path, timeout_s: float) -> RawCapture:
     from ._wide_csv import read_wide_csv  # pandas, only for CSV files
 
     return read_wide_csv(path)
-
-
-def _unique(labels: list[str], where: str) -> tuple[list[str], list[str]]:
-    """Labels with ``Subject:`` prefixes stripped and duplicates renamed ``LASI_2``; and the notes."""
-    seen: dict[str, int] = {}
-    out, renamed = [], []
-    for i, raw in enumerate(labels):
-        name = strip_prefix(raw) or f"unnamed_{i + 1}"
-        if name in seen:
-            seen[name] += 1
-            new = f"{name}_{seen[name]}"
-            while new in seen:
-                seen[name] += 1
-                new = f"{name}_{seen[name]}"
-            renamed.append(f"{name}->{new}")
-            name = new
-        seen.setdefault(name, 1)
-        out.append(name)
-    notes = []
-    if renamed:
-        notes.append(f"duplicate labels renamed: {', '.join(renamed)}")
-        warnings.warn(f"{where}: {len(renamed)} duplicate marker labels renamed ({', '.join(renamed[:6])}"
-                      f"{', ...' if len(renamed) > 6 else ''}); check which is which with 'posture inspect'.",
-                      CaptureWarning, stacklevel=3)
-    return out, notes
 
 
 def _canonical(labels: list[str], markerset: str | None, where: str) -> tuple[list[str], str, list[str], list[str]]:
@@ -199,9 +175,11 @@ def read_capture(path: str | os.PathLike, *, units: str | None = None, up_axis: 
                      "moments, powers, segment axes); listed in metadata['dropped']")
     positions = positions[:, keep]
     original = [raw.labels[j] for j in keep]
-    labels, dup_notes = _unique(original, where)
-    labels, markerset, unmatched, name_notes = _canonical(labels, marker_set, where)
-    notes += dup_notes + name_notes
+    suffixed, renamed, duplicates = rename_duplicates(original)
+    if renamed:
+        notes.append(f"duplicate labels renamed: {', '.join(renamed)}")
+    labels, markerset, unmatched, name_notes = _canonical(suffixed, marker_set, where)
+    notes += name_notes
     scale, units_used, unit_notes, unit_warning = resolve_units(raw.units, positions, where, units)
     # the file's stated unit contradicted by its data and replaced by the reader (not by the caller)
     overruled = unit_warning if units is None and raw.units and units_used != raw.units else None
@@ -223,6 +201,9 @@ def read_capture(path: str | os.PathLike, *, units: str | None = None, up_axis: 
         warnings.warn(f"{where}: {axis_notes[0]}.", CaptureWarning, stacklevel=2)
     notes += axis_notes
     positions = positions @ R.T
+    if renamed:  # after every masking: the samples it counts are those the fit gets
+        warnings.warn(duplicates_warning(where, renamed, duplicates, suffixed, labels, positions, set(segments)),
+                      CaptureWarning, stacklevel=2)
     empty = [l for l, e in zip(labels, np.isnan(positions).any(axis=2).all(axis=0)) if e]
     if empty:
         notes.append(f"{len(empty)} of {len(labels)} markers have no samples ({', '.join(empty[:8])}"
