@@ -51,17 +51,36 @@ def test_fit_runs_with_sensible_residuals(name: str) -> None:
     assert held <= set(motion.held_joints)
 
 
+@pytest.fixture(scope="module")
+def anto():
+    """The fit of Anto.trc's first 40 frames (Motion Analysis, a wheelchair user; no static trial)."""
+    capture = read_capture(MOCAP / "BTKData/Input/TRCSamples/Anto.trc", up_axis="z").frames(0, 40)
+    return fit(capture, build_skeleton(Subject(1.75, 70.0, "male")))
+
+
 @pytest.mark.slow
-def test_equipment_markers_whose_labels_read_as_body_markers_are_left_out_and_named() -> None:
+def test_equipment_markers_whose_labels_read_as_body_markers_are_left_out_and_named(anto) -> None:
     """Anto.trc (Motion Analysis, a wheelchair user) labels two wheelchair-frame markers R.FRM / L.FRM; the
     registry reads them as the forearms' RFRM / LFRM, and they were registered on the forearms 33-34 cm
     from the bone (measured), where no marker on a body sits (the skeleton's farthest, STRN, 13 cm)."""
-    capture = read_capture(MOCAP / "BTKData/Input/TRCSamples/Anto.trc", up_axis="z").frames(0, 40)
-    motion = fit(capture, build_skeleton(Subject(1.75, 70.0, "male")))
+    motion = anto
     assert "RFRM" not in motion.marker_offsets and "LFRM" not in motion.marker_offsets
     [warning] = [w for w in motion.warnings if w.startswith("not used, too far")]
     assert "R.FRM (read as RFRM) 3" in warning and "cm from the forearm_r's" in warning and "L.FRM (read as LFRM)" in warning
     assert {"RUPA", "STRN", "RELB"} <= set(motion.marker_offsets)  # the body's markers stay
+
+
+def test_a_marker_labelled_arm_on_the_forearm_is_fitted_on_the_forearm(anto) -> None:
+    """Anto.trc's R.Arm / L.Arm stay half way from the lateral epicondyle to the radial styloid (48-51 % in every
+    frame): forearm markers. The registry read them as the upper arm's RUPA2 / LUPA2, registered 33 cm down the upper
+    arm, beyond its elbow (offset (0.149, -0.046, -0.326) m, 16 cm from the bone; measured). On the forearm the fit
+    puts them 54 % (right) and 52 % (left) of the way from the elbow to the wrist marker, 5-6 cm from the bone."""
+    for side in "RL":
+        segment, offset = anto.marker_offsets[f"{side}FRM2"]
+        wrist_segment, wrist = anto.marker_offsets[f"{side}WRA"]
+        assert segment == wrist_segment == f"forearm_{side.lower()}"
+        assert 0.4 < offset @ wrist / (wrist @ wrist) < 0.65
+    assert not {"RUPA2", "LUPA2"} & set(anto.marker_offsets)
 
 
 @pytest.mark.slow

@@ -57,6 +57,8 @@ def test_canonical_landmarks_exist_with_segment_side_and_kind():
     ("IJ", "CLAV"), ("PX", "STRN"), ("T8", "T8"), ("R.Epi.Lat", "RELB"), ("L.Epi.Med", "LMEL"),
     ("R.Wrist.Rad", "RWRA"), ("R.Wrist.Ulna", "RWRB"), ("R.D2M1", "RFIN"), ("R.D5M1", "RMC5"), ("R.Acromion", "RSHO"),
     ("Head2", "HEAD2"), ("ArmL3", "LUPA3"), ("ForearmR1", "RFRM"), ("LateralEpicondyleR", "RELB"),
+    # Anto.trc's R.Arm / L.Arm sit half way down the forearm (they were read as the upper arm's RUPA2 / LUPA2)
+    ("R.Arm", "RFRM2"), ("L.Arm", "LFRM2"), ("ArmR2", "RUPA2"),
 ])
 def test_aliases_map_to_canonical_names(label, name):
     assert canonical_name(label) == name
