@@ -33,6 +33,7 @@ import sqlite3
 import time
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
+from enum import Enum
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -68,10 +69,16 @@ POSITION_FRAMES = 60
 #: a temporary file of an interrupted build not touched for this long is removed, s
 LEFTOVER_AGE_S = 60.0
 STATUSES = ("ok", "poor", "failed")
-#: how ``read_trial``'s refusal of a trial without a seated frame starts (after the folder): a refusal of
-#: the whole build says why in a few words when that is why (a walkthrough's walking trials were told only
-#: "4 skipped ... Pass folders of finished trials of this task")
-NO_SEATED_FRAME = "no seated frame in this trial"
+
+
+class SkipCode(Enum):
+    """Why ``collect`` skipped a results folder (``KnowledgeBaseError.code`` of ``read_trial``'s refusal), as far as
+    a refusal of the whole build words it: a trial without a seated frame is said so in a few words (a walkthrough's
+    walking trials were told only "4 skipped ... Pass folders of finished trials of this task"); any other reason in
+    the first sentence of its error."""
+
+    NO_SEATED_FRAME = "no seated frame"
+    OTHER = "other"
 
 
 @dataclass
@@ -109,6 +116,15 @@ class LeftOut:
     why: str
 
 
+@dataclass(frozen=True)
+class Skipped:
+    """A results folder ``collect`` could not read: the error's sentence why, and its ``SkipCode``."""
+
+    folder: Path
+    why: str
+    code: SkipCode = SkipCode.OTHER
+
+
 @dataclass
 class BuildReport:
     """Outcome of a build: trial folders added, already stored, skipped or left out (with the reason)."""
@@ -117,7 +133,7 @@ class BuildReport:
     task: str | None = None
     added: list[Path] = field(default_factory=list)
     duplicates: list[Path] = field(default_factory=list)
-    skipped: list[tuple[Path, str]] = field(default_factory=list)
+    skipped: list[Skipped] = field(default_factory=list)
     left_out: list[LeftOut] = field(default_factory=list)
     other_tasks: dict[str, int] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
@@ -131,7 +147,8 @@ class BuildReport:
                f"{len(self.left_out) + sum(self.other_tasks.values())} left out, {len(self.skipped)} skipped; "
                f"{self.n_trials} trials of {self.n_subjects} subjects, {self.n_models} quantities modelled."]
         # a reason from read_trial already starts with the folder
-        pairs = (("left out", [(lo.folder, lo.why) for lo in self.left_out]), ("skipped", self.skipped))
+        pairs = (("left out", [(lo.folder, lo.why) for lo in self.left_out]),
+                 ("skipped", [(sk.folder, sk.why) for sk in self.skipped]))
         for what, items in pairs:
             out += [f"  {what} {why}" if why.startswith(str(p)) else f"  {what} {p}: {why}" for p, why in items]
         if self.other_tasks:
@@ -145,7 +162,7 @@ class Collected:
 
     folders: list[Path]
     records: list[TrialRecord]
-    skipped: list[tuple[Path, str]]
+    skipped: list[Skipped]
     left_out: list[LeftOut]
 
 
@@ -299,8 +316,9 @@ def read_trial(folder: str | Path, *, package: Package | None = None) -> TrialRe
     reasons = summary.get("status_reasons") or []
     reasons = tuple(str(r) for r in reasons) if isinstance(reasons, list) else (str(reasons),)
     if summary.get("seated_frames") == 0:
-        raise KnowledgeBaseError(f"{folder}: {NO_SEATED_FRAME} (summary.json seated_frames=0), so it "
-                                 "holds no seated posture and is left out. Check the trial with 'posture view'.")
+        raise KnowledgeBaseError(f"{folder}: no seated frame in this trial (summary.json seated_frames=0), so it "
+                                 "holds no seated posture and is left out. Check the trial with 'posture view'.",
+                                 code=SkipCode.NO_SEATED_FRAME)
     sha = capture.get("sha256") or file_sha256(capture.get("file") or None)
     if not sha:
         raise KnowledgeBaseError(f"{path}: capture has no sha256 and its file {capture.get('file')} is not "
@@ -324,7 +342,7 @@ def collect(results: Iterable[str | Path], *, include_poor: bool = False, packag
         try:
             rec = read_trial(folder, package=package)
         except KnowledgeBaseError as exc:
-            skipped.append((folder, str(exc)))
+            skipped.append(Skipped(folder, str(exc), exc.code if isinstance(exc.code, SkipCode) else SkipCode.OTHER))
             continue
         why = reasons_text(rec.status_reasons).rstrip(".") or "no reason recorded"
         if rec.status == "failed":
@@ -345,29 +363,36 @@ def _left_out_names(left_out: list[LeftOut], most: int = 3) -> str:
     return f"Left out: {named}{more}. "
 
 
-def _skip_reason(folder: Path, why: str) -> str:
-    """A skipped trial's reason in a few words: its first sentence, without the folder it starts with."""
+def _first_sentence(skip: Skipped) -> str:
+    """A skipped trial's error in a few words: its first sentence, without the folder it starts with."""
+    folder, why = Path(skip.folder), skip.why
     for prefix in (f"{folder / SUMMARY} subject: ", f"{folder / SUMMARY}: ", f"{folder}: "):
         if why.startswith(prefix):
             why = why[len(prefix):]
             break
-    return "no seated frame" if why.startswith(NO_SEATED_FRAME) else why.split(". ")[0].rstrip(".")
+    return why.split(". ")[0].rstrip(".")
 
 
-def _skipped_names(skipped: list[tuple[Path, str]], most: int = 3) -> str:
+def _skip_group(skip: Skipped) -> tuple[SkipCode, str | None]:
+    """The group of a skipped trial in a refusal's line: its code; a reason without its own words (``OTHER``) is
+    said in the error's, so trials skipped for the same words are named together."""
+    return (skip.code, _first_sentence(skip) if skip.code is SkipCode.OTHER else None)
+
+
+def _skipped_names(skipped: list[Skipped], most: int = 3) -> str:
     """'Skipped: A, B and 2 more have no seated frame (...): ...; C (no summary.json, ...). ' for a refusal's
     line, the trials grouped by their reason (at most ``most`` names and reasons), or '' when none was skipped."""
     if not skipped:
         return ""
-    groups: dict[str, list[str]] = {}
-    for folder, why in skipped:
-        groups.setdefault(_skip_reason(Path(folder), why), []).append(Path(folder).name)
+    groups: dict[tuple[SkipCode, str | None], list[str]] = {}
+    for skip in skipped:
+        groups.setdefault(_skip_group(skip), []).append(Path(skip.folder).name)
     parts = []
-    for reason, names in list(groups.items())[:most]:
+    for (code, words), names in list(groups.items())[:most]:
         named = ", ".join(names[:most]) + (f" and {len(names) - most} more" if len(names) > most else "")
         parts.append(f"{named} {'has' if len(names) == 1 else 'have'} no seated frame (summary.json seated_frames=0): "
                      "the knowledge base holds seated postures, and walking or standing trials have none"
-                     if reason == "no seated frame" else f"{named} ({reason})")
+                     if code is SkipCode.NO_SEATED_FRAME else f"{named} ({words})")
     rest = sum(len(names) for names in list(groups.values())[most:])
     other = f"; {rest} more for other reasons" if rest else ""
     return f"Skipped: {'; '.join(parts)}{other}. "
@@ -628,7 +653,7 @@ def store(collected: Collected, out: str | Path, *, task: str | None = None, pac
         report.n_trials = mem.execute("SELECT COUNT(*) FROM trials").fetchone()[0]
         report.n_subjects = mem.execute("SELECT COUNT(*) FROM subjects").fetchone()[0]
         if report.n_trials == 0:
-            unseated = sum(_skip_reason(Path(f), why) == "no seated frame" for f, why in report.skipped)
+            unseated = sum(sk.code is SkipCode.NO_SEATED_FRAME for sk in report.skipped)
             other_tasks = (f"Left out {sum(others.values())} trial(s) of other tasks: {_describe(others)}. "
                            if others else "")
             fix = ("Pass folders of trials with seated frames (driving, sitting, sit-to-stand)"

@@ -29,7 +29,15 @@ class VibrationError(PostureError, ValueError):
 
 
 class KnowledgeBaseError(PostureError, ValueError):
-    """The knowledge base cannot be read, built or queried as asked."""
+    """The knowledge base cannot be read, built or queried as asked.
+
+    ``code``: which refusal it is, where a caller acts on that and not on the words (``kb.builder.SkipCode``: the
+    build groups the trial folders it skips by it), else None.
+    """
+
+    def __init__(self, *args: object, code: object = None) -> None:
+        super().__init__(*args)
+        self.code = code
 
 
 class GapError(PostureError, ValueError):

@@ -18,6 +18,7 @@ import pytest
 
 import kb
 from kb import interpolate, schema
+from kb.builder import SkipCode
 from skeletons.errors import KnowledgeBaseError
 from _cohort import cohort_bodies, set_summary, truth, write_cohort, write_trial
 
@@ -100,7 +101,7 @@ def test_unfinished_and_broken_trials_are_skipped_and_named(tmp_path):
     (tmp_path / "res" / "S001_T0" / "summary.json").write_text("{not json")
     report = kb.build([tmp_path / "res"], tmp_path / "kb.sqlite")
     assert len(report.added) == 6
-    reasons = dict((p.name, why) for p, why in report.skipped)
+    reasons = {s.folder.name: s.why for s in report.skipped}
     assert "no summary.json" in reasons["S000_T0"] and "Rerun 'posture process'" in reasons["S000_T0"]
     assert "not valid JSON" in reasons["S001_T0"]
     assert "2 skipped" in report.lines()[0]
@@ -141,7 +142,7 @@ def test_impossible_subject_in_a_summary_is_skipped(tmp_path):
     t = {k: float(v) for k, v in truth(1.7, 70.0, "male").items()}
     write_trial(tmp_path / "res" / "giant", "giant", "male", 17.0, 70.0, t)
     report = kb.build([tmp_path / "res"], tmp_path / "kb.sqlite")
-    why = dict((p.name, w) for p, w in report.skipped)["giant"]
+    why = {s.folder.name: s.why for s in report.skipped}["giant"]
     assert "stature_m=17.0 is outside" in why
 
 
@@ -154,8 +155,8 @@ def test_a_trial_without_seated_frames_is_left_out(tmp_path):
     summary["seated_frames"] = 0
     (walk / "summary.json").write_text(json.dumps(summary))
     report = kb.build([tmp_path / "res"], tmp_path / "kb.sqlite")
-    why = dict((p.name, w) for p, w in report.skipped)["walking"]
-    assert "no seated frame" in why
+    [skip] = [s for s in report.skipped if s.folder.name == "walking"]
+    assert "no seated frame" in skip.why and skip.code is SkipCode.NO_SEATED_FRAME
     assert len(kb.open(tmp_path / "kb.sqlite").subjects) == 7
 
 
@@ -256,7 +257,7 @@ def test_poor_and_failed_trials_are_left_out_by_default_and_the_build_says_why(t
     # a status the gate does not write is a skipped trial, not an ok one
     set_summary(tmp_path / "res" / "S001_T0", status="great")
     report = kb.build([tmp_path / "res"], tmp_path / "third.sqlite")
-    assert "status='great' is not one of ok, poor, failed" in dict((p.name, w) for p, w in report.skipped)["S001_T0"]
+    assert "status='great' is not one of ok, poor, failed" in {s.folder.name: s.why for s in report.skipped}["S001_T0"]
 
 
 def test_one_knowledge_base_per_task_on_request(tmp_path, capsys):

@@ -71,3 +71,25 @@ def test_a_predicted_posture_is_named_as_one_not_as_a_damaged_trial(tmp_path):
     text = str(err.value)
     assert "a predicted posture ('posture predict'), not a measured trial" in text
     assert "is not one of ok, poor, failed" not in text
+
+
+def test_skips_are_grouped_by_their_code_not_by_how_their_words_begin(tmp_path):
+    """kb.builder told a trial without a seated frame by its reason's text (``why.startswith('no seated frame in
+    this trial')``); read_trial's refusal now carries a code (``SkipCode``), and a reason without one keeps its own
+    words even when they begin alike."""
+    from pathlib import Path
+
+    from kb.builder import SkipCode, Skipped, _skipped_names, collect
+
+    [walking] = write_trials(tmp_path / "res", 1)
+    broken = tmp_path / "res" / "broken"
+    broken.mkdir()
+    (broken / "summary.json").write_text("{")
+    skipped = collect([tmp_path / "res"]).skipped
+    assert {s.folder.name: s.code for s in skipped} == {"broken": SkipCode.OTHER, walking: SkipCode.NO_SEATED_FRAME}
+    alike = Skipped(Path("x"), "x: no seated frame in this trial's plate file. Export it again.", SkipCode.OTHER)
+    assert _skipped_names([alike]) == "Skipped: x (no seated frame in this trial's plate file). "
+    coded = Skipped(Path("y"), "y: any words", SkipCode.NO_SEATED_FRAME)
+    assert _skipped_names([coded, alike]) == (
+        "Skipped: y has no seated frame (summary.json seated_frames=0): the knowledge base holds seated postures, and "
+        "walking or standing trials have none; x (no seated frame in this trial's plate file). ")
