@@ -301,12 +301,10 @@ def analyse_trial(capture: Capture, skeleton: Skeleton, *, grf: str | os.PathLik
     contact_med, _ = seated_stats(contacts, mask, summarised_columns(contacts))
     comfort = comfort_table({k: (np.nan if v is None else v) for k, v in angles_deg.items()}, source=comfort_source)
     errors = _marker_errors(motion.residuals_m, mask)
-    residual = contacts["residual_n"].to_numpy(float)
     verdict = assess(marker_rms_m=errors["marker_rms_m"], marker_max_m=errors["marker_max_m"], converged=motion.converged,
                      fitted=motion.fitted, held_joints=motion.held_joints, seated=mask, seated_source=seated_source, task=task,
                      up_guessed=up_axis_guessed(capture.metadata, capture.notes),
                      units_overruled=capture.metadata.get("units_overruled"),
-                     unbalanced_bw=float(np.median(residual)) / (skeleton.subject.mass_kg * 9.81) if residual.size else None,
                      grf_span=None if measured is None else _grf_span(measured[0], motion.time_s),
                      trunk_inclination_deg=angles["trunk_inclination_deg"].to_numpy(float),
                      torque_p99_nm_per_kg=_torque_p99(torques, skeleton.subject.mass_kg),

@@ -270,7 +270,8 @@ def assess(*, marker_rms_m: float, marker_max_m: float, converged: np.ndarray, h
     units_overruled : the reader's warning when the file's stated length unit disagreed with its
         markers and another unit was used (``Capture.metadata["units_overruled"]``), else None.
     unbalanced_bw : median over the frames of the base wrench the contacts leave unbalanced, in body
-        weights (None: not computed).
+        weights (None: not computed), for a caller without the contacts table: with ``contacts`` (a ``residual_n``
+        column) and ``weight_n`` it is derived from them, and one given beside them must agree with it.
     grf_span : measured force plates: ``grf_s`` (their recording's length), ``capture_s`` and
         ``coverage`` (share of the capture's frames inside the recording); None without plates.
     trunk_inclination_deg : (T,) the trunk's inclination from the vertical (angles.csv), or None.
@@ -282,13 +283,19 @@ def assess(*, marker_rms_m: float, marker_max_m: float, converged: np.ndarray, h
         trial to the motion (``posture.static_match.distance_change``), or None (no static trial, or too
         few common markers).
     contacts, weight_n : the contacts table (contacts.csv: ``foot_l_fz_n``, ``foot_r_fz_n``, ``residual_n``, N) and
-        the body's weight, N. With ``grf_span`` (measured plates, so the feet's forces are the plates') they tell
-        frame by frame whether the body is on the plates: when most unbalanced frames are off them, the reason says
-        the body stepped off, and the failed criterion is judged on the frames on the plates. None: not used.
+        the body's weight, N: the median unbalanced wrench is theirs (median of ``residual_n`` / ``weight_n``). With
+        ``grf_span`` (measured plates, so the feet's forces are the plates') they tell frame by frame whether the body
+        is on the plates: when most unbalanced frames are off them, the reason says the body stepped off, and the
+        failed criterion is judged on the frames on the plates. None: not used.
     unmatched : the capture's labels with samples that no marker set names (``Capture.metadata["unmatched"]``):
         with none, frames with too few markers are gaps in the labelled markers, not labels to fix.
     missing_share : share of the samples missing in the capture's markers that have any, or None.
     criteria : the limits (default ``GateCriteria.default()``).
+
+    Raises
+    ------
+    ValueError
+        ``unbalanced_bw`` given beside ``contacts`` and ``weight_n`` disagrees with their median.
 
     Returns
     -------
@@ -296,6 +303,7 @@ def assess(*, marker_rms_m: float, marker_max_m: float, converged: np.ndarray, h
     the reasons of the failed criteria come first (``measures["failed_reasons"]`` of them).
     """
     c = criteria or GateCriteria.default()
+    unbalanced_bw = _unbalanced_of(contacts, weight_n, unbalanced_bw)
     failed, poor = [], []
     rms, peak = float(marker_rms_m), float(marker_max_m)
     # the static trial first: a wrong one is the cause of the marker errors that follow
@@ -390,6 +398,22 @@ def assess(*, marker_rms_m: float, marker_max_m: float, converged: np.ndarray, h
                 "static_distance_change": None if static_distance_change is None else round(float(static_distance_change), 4),
                 "criteria": c.to_dict()}
     return Verdict(status, tuple(failed + poor), measures)
+
+
+def _unbalanced_of(contacts: pd.DataFrame | None, weight_n: float | None, given: float | None) -> float | None:
+    """``assess``' median over the frames of the base force and moment the contacts leave unbalanced, in body
+    weights: the contacts table's (``residual_n`` / ``weight_n``; None for a table without frames) when there is one
+    and a weight, else ``given``."""
+    if contacts is None or "residual_n" not in contacts.columns or not (weight_n and np.isfinite(weight_n)
+                                                                        and weight_n > 0):
+        return given
+    residual = contacts["residual_n"].to_numpy(float)
+    median = float(np.median(residual)) / weight_n if residual.size else None
+    if given is not None and median is not None and np.isfinite(median) and \
+            not np.isclose(given, median, rtol=1e-3, atol=1e-4):  # a caller's rounded copy (4 decimals) agrees
+        raise ValueError(f"assess: unbalanced_bw={given!r} disagrees with the contacts' median {median:.4f} body "
+                         "weights; give the contacts and the weight, or the median alone.")
+    return median
 
 
 #: what a failed load criterion leaves of the trial (the angles come from the markers, not from the dynamics)

@@ -47,38 +47,40 @@ def walk_off_plates(on: int = 100, off: int = 200, residual_on: float = 0.06, re
     return contacts_bw(plates, residual), float(np.median(residual))
 
 
-def test_contacts_that_leave_more_than_the_body_weight_unbalanced_fail_the_trial():
+@pytest.mark.parametrize("criterion, measure, limit, at_limit, poor_start, beyond, reason", [
     # data/reference/quality_gate.csv: bundled real trials 0-0.053 (Plug-in Gait's walk off its plates: 0.88, judged
     # on its frames on the plates); the racing capture with its static trial 3.83 (2.61 at 61910f6)
-    assert GateCriteria.default().unbalanced_failed_bw == 1.0
-    at = verdict(unbalanced_bw=1.0)
-    assert at.status == "poor" and at.reasons[0].startswith("the contacts leave a median 100% of body weight unbalanced "
-                                                            "(limit 20%")
-    v = verdict(unbalanced_bw=2.61)
+    ("unbalanced_failed_bw", "unbalanced_bw", 1.0, 1.0, "the contacts leave a median 100% of body weight unbalanced "
+     "(limit 20%", 2.61,
+     "the contacts leave a median 261% of body weight unbalanced (failed above 100%; contacts.csv residual_n): the "
+     "body's motion and its supports disagree by more than its whole weight, so its joint torques, contact forces and "
+     "loads are wrong, though its joint angles, which come from the markers alone, may still be usable (see the other "
+     "reasons); check the capture's up and forward axes (--up-axis), its rate and the subject's mass."),
+    # bundled real trials 0.27-3.73 N.m/kg (99th percentile); the racing capture with its static trial 18.3 (25.2 at
+    # 61910f6); the poor band: above 10, up to 15
+    ("torque_failed_nm_per_kg", "torque_p99_nm_per_kg", 15.0, 15.0, "joint torques reach 15 N.m per kg of body mass "
+     "(99th percentile over the frames; limit 10)", 25.17,
+     "joint torques reach 25 N.m per kg of body mass (99th percentile over the frames; failed above 15, far beyond "
+     "any human joint): the body's dynamics are wrong, so its torques, contact forces and loads are too, though its "
+     "joint angles, which come from the markers alone, may still be usable (see the other reasons); check the "
+     "capture's up and forward axes, its rate and the subject's mass."),
+], ids=["unbalanced contacts", "joint torques"])
+def test_loads_beyond_a_humans_fail_the_trial(criterion, measure, limit, at_limit, poor_start, beyond, reason):
+    """Contacts that leave more than the body's weight unbalanced, or joint torques far beyond a human's: failed,
+    with one reason (at the limit itself: poor)."""
+    assert getattr(GateCriteria.default(), criterion) == limit
+    at = verdict(**{measure: at_limit})
+    assert at.status == "poor" and at.reasons[0].startswith(poor_start)
+    v = verdict(**{measure: beyond})
     assert v.status == "failed" and v.measures["failed_reasons"] == 1 and len(v.reasons) == 1
-    assert v.reasons[0] == (
-        "the contacts leave a median 261% of body weight unbalanced (failed above 100%; contacts.csv residual_n): the "
-        "body's motion and its supports disagree by more than its whole weight, so its joint torques, contact forces and "
-        "loads are wrong, though its joint angles, which come from the markers alone, may still be usable (see the other "
-        "reasons); check the capture's up and forward axes (--up-axis), its rate and the subject's mass.")
-    with_plates = verdict(unbalanced_bw=1.5, grf_span=WHOLE)  # no contacts table: judged on the median alone
+    assert v.reasons[0] == reason
+    assert criterion in v.measures["criteria"]
+
+
+def test_with_plates_but_no_contacts_table_the_median_alone_fails_the_trial():
+    with_plates = verdict(unbalanced_bw=1.5, grf_span=WHOLE)
     assert with_plates.status == "failed" and with_plates.reasons[0].endswith(
         "check the GRF file, the subject's mass and the capture's axes.")
-    assert "unbalanced_failed_bw" in v.measures["criteria"]
-
-
-def test_joint_torques_far_beyond_a_humans_fail_the_trial():
-    # bundled real trials 0.27-3.73 N.m/kg (99th percentile); the racing capture with its static trial 18.3 (25.2 at 61910f6)
-    assert GateCriteria.default().torque_failed_nm_per_kg == 15.0
-    assert verdict(torque_p99_nm_per_kg=15.0).status == "poor"  # the poor band: above 10, up to 15
-    v = verdict(torque_p99_nm_per_kg=25.17)
-    assert v.status == "failed" and v.measures["failed_reasons"] == 1 and len(v.reasons) == 1
-    assert v.reasons[0] == (
-        "joint torques reach 25 N.m per kg of body mass (99th percentile over the frames; failed above 15, far beyond "
-        "any human joint): the body's dynamics are wrong, so its torques, contact forces and loads are too, though its "
-        "joint angles, which come from the markers alone, may still be usable (see the other reasons); check the "
-        "capture's up and forward axes, its rate and the subject's mass.")
-    assert "torque_failed_nm_per_kg" in v.measures["criteria"]
 
 
 def test_the_racing_captures_loads_fail_it_and_their_reasons_come_first():
@@ -100,6 +102,18 @@ def test_the_failed_load_limits_are_configurable():
         GateCriteria.default().with_values({"torque_failed_nm_per_kg": "-1"}, where="g.csv")
     with pytest.raises(PostureError, match=r"unbalanced_failed_bw='x' is not a number. Give it in body weights"):
         GateCriteria.default().with_values({"unbalanced_failed_bw": "x"}, where="g.csv")
+
+
+def test_the_median_unbalanced_wrench_comes_from_the_contacts_table():
+    """assess took the median (process computed it from contacts.csv's residual_n) and the table it came from; the
+    table is now the one source: the median is derived from it, and a median given beside it must agree."""
+    contacts = contacts_bw(np.full(T, 0.9), np.r_[np.full(40, 0.30), np.full(60, 0.35)])
+    v = verdict(contacts=contacts, weight_n=WEIGHT_N)
+    assert v.status == "poor" and v.measures["unbalanced_median_bw"] == 0.35
+    assert v.reasons[0].startswith("the contacts leave a median 35% of body weight unbalanced (limit 20%")
+    assert verdict(contacts=contacts, weight_n=WEIGHT_N, unbalanced_bw=0.35).reasons == v.reasons
+    with pytest.raises(ValueError, match=r"unbalanced_bw=0\.1 disagrees with the contacts' median 0\.3500 body"):
+        verdict(contacts=contacts, weight_n=WEIGHT_N, unbalanced_bw=0.1)
 
 
 def test_a_body_off_the_measured_plates_is_told_so_and_is_not_failed():
