@@ -42,3 +42,10 @@ def skinned_vertices(handle) -> np.ndarray:
         M = skinning[handle.skin_indices[:, k]]  # (V, 4, 4)
         out += handle.skin_weights[:, k, None] * np.einsum("vij,vj->vi", M, v)[:, :3]
     return out
+
+
+def shown_surface(body) -> np.ndarray:
+    """(V, 3) what three.js draws of a ``viewer.body.SkinnedBody``: its skin, or the per-segment copy on screen
+    (comfort colours, or a trial with held segments), each mesh by ``skinned_vertices``."""
+    handles = [p.handle for p in (body.skin, *(body.comfort or {}).values()) if p.handle.visible]
+    return np.vstack([skinned_vertices(h) for h in handles])

@@ -57,6 +57,15 @@ def _seat_under_the_pelvis(folder: Path) -> None:
     (folder / "seat.json").write_text(json.dumps(seat))
 
 
+#: a third trial, T3, says the fit held its legs and neck (Anto's, a wheelchair trial without leg or head markers)
+HELD_JOINTS = ["neck", "hip_l", "hip_r", "knee_l", "knee_r", "ankle_l", "ankle_r"]
+
+
+def _hold(folder: Path, joints: list[str]) -> None:
+    path = folder / "summary.json"
+    path.write_text(json.dumps({**json.loads(path.read_text()), "held_joints": joints}))
+
+
 @pytest.fixture(scope="module")
 def viewer(tmp_path_factory: pytest.TempPathFactory, make_trial):
     from viewer.app import ViewerApp
@@ -64,6 +73,7 @@ def viewer(tmp_path_factory: pytest.TempPathFactory, make_trial):
     results = tmp_path_factory.mktemp("results")
     _seat_under_the_pelvis(make_trial(results / "T1", n_frames=N_FRAMES, rate_hz=RATE_HZ, subject=SUBJECT))
     make_trial(results / "T2", n_frames=N_FRAMES, rate_hz=RATE_HZ, subject=OTHER, seed=1)
+    _hold(make_trial(results / "T3", n_frames=N_FRAMES, rate_hz=RATE_HZ, subject=SUBJECT, seed=2), HELD_JOINTS)
     # no image-based lighting: its first draw takes ~30 s in software WebGL
     app = ViewerApp(results, port=0, predict=False, environment_map=False).start()
     try:
@@ -390,3 +400,31 @@ def test_png_glb_and_mp4_exports_of_the_skinned_manikin(viewer, browser, tmp_pat
         loaded = trimesh.load(trimesh.util.wrap_as_stream(sent[0][1]), file_type="glb", force="scene")
         assert "body_surface" in loaded.graph.nodes_geometry and "thigh_l" in loaded.graph.nodes_geometry
         assert wait_for(lambda: "Sent T1.glb" in session.panels.export.info.content), session.panels.export.info.content
+
+
+def test_held_segments_are_drawn_apart_in_the_browser(viewer, browser) -> None:
+    """A walkthrough: held legs were drawn like measured ones. T3's held legs and head are drawn grey and
+    see-through (the per-segment copy of the surface): drawn as measured instead, the legs' and head's pixels
+    change, and the page stays alive."""
+    from viewer.scene import HELD_RGB
+
+    names = [e.folder.name for e in viewer.source.entries]
+    with open_session(viewer, browser) as (page, session, _):
+        errors: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        session.load_trial(names.index("T3"))  # what the Trial picker does
+        figure = session.trial_scene.figure
+        assert figure.held == {"head", "thigh_l", "thigh_r", "shank_l", "shank_r", "foot_l", "foot_r"}
+        assert tuple(figure.body.comfort["shank_l"].handle.color) == HELD_RGB
+        settle(session, TOUCH_DELAYS_S[2] + 1.0)
+        held = steady_screenshot(page)[:, :VIEW[2]]
+        with session.lock:
+            figure.set_held(frozenset())  # drawn as if measured
+        settle(session, 1.5)
+        measured = steady_screenshot(page)[:, :VIEW[2]]
+        changed = (np.abs(held.astype(int) - measured.astype(int)).max(axis=2) > BACKGROUND_TOL).mean()
+        assert changed > 0.008, changed  # legs and head: 2 % of the view here
+        assert page_alive(page, errors), errors
+        print(f"\nheld versus measured: {changed:.1%} of the view's pixels")
+        session.load_trial(names.index("T1"))
+

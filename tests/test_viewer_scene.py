@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ import pytest
 
 from skeletons import Subject
 
-from _viewer_support import FakeClient, skinned_vertices
+from _viewer_support import FakeClient, shown_surface, skinned_vertices
 
 SUBJECT = Subject(1.80, 72.0, "male", name="S4")
 
@@ -191,6 +192,56 @@ def test_predicted_posture_shows_its_package_and_points(session_of, tmp_path: Pa
     assert labels == {"h_point": "H-point", "sgrp": "SgRP", "eye_point": "eye point"}
 
 
+def test_the_kb_view_seats_the_body_and_draws_its_seat_at_the_answers_h_point(tmp_path: Path) -> None:
+    """A walkthrough: the Knowledge-base view drew its seat, and sat the body, at the package's SgRP (a fixed
+    design point), so a 1.75 m man's feet hovered behind and above the pedals. A knowledge base of drivers
+    seated on the sedan's track answers an H-point for this body; the body sits there and its seat is drawn
+    there (the pan's top ``posture.seat.PAN_BELOW_SGRP_M`` under it), with the package's wheel and pedals."""
+    import kb
+    from posture.angles import angles_at
+    from posture.package import bundled_package
+    from posture.scale import skeleton_for
+    from posture.seat import PAN_BELOW_SGRP_M
+    from viewer.app import ViewerApp
+    from viewer.session import KB_VIEW, Session
+
+    from _cohort import cohort_bodies, truth, write_trial
+
+    sedan = bundled_package("sedan")
+    rng = np.random.default_rng(81)
+    for b in cohort_bodies(10, seed=82).itertuples():  # H-point 0.45 m further back per m of stature, +- 2 cm
+        sk = skeleton_for(Subject(b.stature_m, b.mass_kg, b.sex, name=b.name))
+        q = sk.neutral_q()
+        x = -0.75 - 0.45 * (b.stature_m - 1.70) + 0.02 * rng.standard_normal()
+        q[:3] = sedan.h_point_at((x - sedan.h_point_front_m[0]) / (sedan.h_point_rear_m[0] - sedan.h_point_front_m[0]))
+        values = {**{k: float(v) for k, v in truth(b.stature_m, b.mass_kg, b.sex).items()},
+                  **{f"{a}_deg": v for a, v in angles_at(sk, q).items()}}  # the angles of the posture it sits in
+        write_trial(tmp_path / "res" / b.name, b.name, b.sex, b.stature_m, b.mass_kg, values, q=q)
+    kb.build([tmp_path / "res"], tmp_path / "kb.sqlite", package=sedan)
+    app = ViewerApp(tmp_path / "kb.sqlite", port=0, predict=False).start()
+    s = Session(app, FakeClient(app.server))
+    try:
+        s.show_view(KB_VIEW)
+        s.show_body(1.75, 75.0, "male")
+        answer = app.kb_prediction(1.75, 75.0, "male")["positions_m"]
+        h = np.array([answer["h_point_x_m"], 0.0, answer["h_point_z_m"]])
+        assert h[0] - sedan.sgrp_m[0] > 0.05  # this body sits well in front of the SgRP
+        np.testing.assert_allclose(s.kb_scene.points.positions()["h_point"], h, atol=1e-6)
+        assert f"seated at the knowledge base's H-point (x {h[0]:.3f} m, z {h[2]:.3f} m)" in s.panels.kb.info.content
+        assert set(s.kb_scene.fixtures) == {"seat_pan", "seat_backrest", "steering_wheel", "pedal_l", "pedal_r"}
+        pan = np.asarray(s.kb_scene.fixtures["seat_pan"].vertices, float)
+        assert pan[:, 0].min() < h[0] < pan[:, 0].max()
+        # the pan's top face: the four corners furthest along its normal (a box: two faces of four)
+        centre = pan.mean(axis=0)
+        normal = np.linalg.svd(pan - centre)[2][-1]
+        normal *= np.sign(normal[2])
+        top = pan[np.argsort((pan - centre) @ normal)[-4:]]
+        assert float((h - top.mean(axis=0)) @ normal) == pytest.approx(PAN_BELOW_SGRP_M, abs=1e-3)
+    finally:
+        s.close()
+        app.stop()
+
+
 def test_names_from_files_cannot_inject_html_into_the_page(session_of, make_trial, tmp_path: Path) -> None:
     """viser's markdown renders raw HTML: a trial folder named like a tag must arrive as text."""
     name = "<img src=x onerror=alert(1)>"
@@ -225,32 +276,124 @@ def test_a_captured_trial_sits_on_the_seat_its_loads_estimated(session_of, tmp_p
     assert v[:, 0].min() < hip[0] < v[:, 0].max() and v[:, 1].min() < hip[1] < v[:, 1].max()
     top = v[:, 2].max()
     assert 0.06 < hip[2] - top < 0.14, hip[2] - top  # hip centre to seat surface: the buttocks' soft tissue
-    skin = skinned_vertices(figure.body.skin.handle)
+    skin = shown_surface(figure.body)  # its head and hands held (no markers): the per-segment copy is on screen
     near = skin[np.linalg.norm(skin[:, :2] - hip[:2], axis=1) < 0.08]  # the skin right under the hips
     assert abs(near[:, 2].min() - top) < 0.03, (near[:, 2].min(), top)
 
 
-def test_batch_rows_that_failed_before_a_folder_are_named(session_of, make_trial, tmp_path: Path) -> None:
-    """A walkthrough: a batch row whose capture was missing has no results folder, so the trial list
-    could not show it, and the viewer said '1 trial(s)' as if the batch had run one row."""
+def test_batch_rows_that_failed_before_a_folder_are_listed_as_failed(session_of, make_trial, tmp_path: Path) -> None:
+    """A walkthrough: a batch row whose capture was missing has no results folder; it was named only in the
+    panel's header, a line whose capture path overflowed the panel, and the trial picker did not list it. It is
+    now in the picker as failed (after the folders of its status), its reason shown when picked, nothing drawn;
+    the header counts it in a short line."""
     from posture.cli import main
     from viewer.source import open_source
 
     out = tmp_path / "out"
     make_trial(out / "T1", n_frames=4)
+    make_trial(out / "T2", n_frames=4, seed=1)
+    _set_status(out / "T2", "failed", 0.004, ["marker RMS 66 cm"])
     manifest = tmp_path / "manifest.csv"
+    capture = tmp_path / "a" / "long" / "way" / "to" / "the" / "captures" / "nowhere.trc"
     manifest.write_text("trial,capture,subject,stature_m,mass_kg,sex\n"
-                        f"GONE,{tmp_path / 'nowhere.trc'},S9,1.70,70,male\n")
+                        f"GONE,{capture},S9,1.70,70,male\n")
     assert main(["batch", str(manifest), "--out", str(out)]) != 0
     assert not (out / "GONE").exists()
     source = open_source(out)
-    assert [e.name for e in source.entries] == ["T1"]
-    assert source.not_run and source.not_run[0][0] == "GONE"
-    text = source.describe()
-    assert text.startswith(f"{out}: 1 trial(s). 1 row(s) of batch_summary.csv failed before writing a folder: GONE (")
-    assert "nowhere.trc" in text, text
+    assert [e.label for e in source.entries] == ["T1 · ok", "T2 · failed · 4.0 mm", "GONE · failed · no folder"]
+    assert source.trials == [out / "T1", out / "T2"] and source.not_run[0][0] == "GONE"
+    assert source.describe() == f"{out}: 2 trial(s). 1 batch row(s) failed before writing a folder (listed as failed)."
     s = session_of(out)
-    assert "failed before writing a folder: GONE" in s.panels.source.content
+    header = s.panels.source.content
+    assert header == "**posture** · out: 2 trial(s). 1 batch row(s) failed before writing a folder (listed as failed)."
+    assert s.panels.trial.picker.options[-1] == "GONE · failed · no folder"
+    s.panels.trial.picker.value = "GONE · failed · no folder"  # what picking it does
+    status = s.panels.trial.status.content
+    assert status.startswith("**GONE** — quality **failed** before writing a results folder (batch_summary.csv): ")
+    assert f"{capture}: capture file not found" in status and "Nothing to draw." in status
+    assert s.trial is None and s.trial_scene.figure is None and s.trial_scene.fixtures == {}
+    assert not s.panels.trial.slider.visible and s.panels.trial.table.content == ""
+    s.panels.trial.picker.value = "T1 · ok"  # and back: the trial is drawn again
+    assert s.trial.name == "T1" and s.trial_scene.figure is not None and s.showing == "trial T1 frame 1"
+
+
+def test_the_docs_give_the_pickers_order() -> None:
+    """docs/viewer.md lists the picker's order as the viewer sorts it (status, then folders before the batch rows
+    that wrote none)."""
+    from _paths import ROOT
+    from viewer.source import STATUS_ORDER
+
+    text = (ROOT / "docs" / "viewer.md").read_text(encoding="utf-8")
+    order = re.search(r"trial picker \(best first: status ([a-z, ]+);", text)
+    assert order is not None and order.group(1).split(", ") == list(STATUS_ORDER)
+    assert "the batch rows that failed before writing one (`· no folder`" in text
+
+
+def _hold(folder: Path, joints: list[str]) -> None:
+    """summary.json says the fit held ``joints`` near the neutral posture (what ``posture process`` writes)."""
+    path = folder / "summary.json"
+    summary = json.loads(path.read_text())
+    summary["held_joints"] = joints
+    path.write_text(json.dumps(summary))
+
+
+def test_held_segments_are_drawn_grey_and_see_through(session_of, make_trial, tmp_path: Path) -> None:
+    """A walkthrough: Anto's held hips, knees, ankles and neck were drawn, skin and capsules, like measured
+    ones. A held joint's segment (the one it moves) is assumed: grey and see-through on the surface and the
+    capsules, named 'assumed (held)' in the status and the legend; a trial without held joints is drawn whole."""
+    from viewer.scene import HELD_OPACITY, HELD_RGB, SKIN_RGB
+
+    _hold(make_trial(tmp_path / "A_held", n_frames=4, subject=SUBJECT), ["neck", "hip_l", "knee_l", "ankle_l"])
+    make_trial(tmp_path / "B_whole", n_frames=4, subject=SUBJECT, seed=1)
+    s = session_of(tmp_path)
+    if s.trial.name != "A_held":
+        s.panels.trial.picker.value = "A_held · ok"
+    figure = s.trial_scene.figure
+    held = {"head", "thigh_l", "shank_l", "foot_l"}
+    assert figure.held == held
+    body = figure.body
+    assert not body.skin.handle.visible  # the per-segment copy is on screen, one skinned mesh per segment
+    for seg, piece in body.comfort.items():
+        assert piece.handle.visible
+        assert (tuple(piece.handle.color), piece.handle.opacity) == ((HELD_RGB, HELD_OPACITY) if seg in held
+                                                                     else (SKIN_RGB, None)), seg
+    s.panels.display.skeleton.value = True  # the capsules: the same cue; the see-through surface stays grey
+    for seg, node in figure.manikin.mesh_nodes.items():
+        assert (tuple(node.color), node.opacity) == ((HELD_RGB, HELD_OPACITY) if seg in held else (SKIN_RGB, None)), seg
+    assert body.comfort["thigh_l"].handle.opacity == pytest.approx(0.35) and body.comfort["thigh_r"].handle.opacity == pytest.approx(0.35)
+    s.panels.display.comfort.value = True  # comfort colours on: a held segment stays assumed
+    assert tuple(body.comfort["shank_l"].handle.color) == HELD_RGB != tuple(body.comfort["shank_r"].handle.color)
+    assert tuple(figure.manikin.mesh_nodes["shank_l"].color) == HELD_RGB
+    status = s.panels.trial.status.content
+    assert "**assumed (held)**: head, thigh_l, shank_l, foot_l — the fit held neck, hip_l, knee_l, ankle_l" in status
+    assert "**Assumed (held)**" in s.panels.display.legend.content
+    s.panels.display.comfort.value = False
+    s.panels.display.skeleton.value = False
+    s.panels.trial.picker.value = "B_whole · ok"  # nothing held: the plain skin, opaque capsules, no such line
+    figure = s.trial_scene.figure
+    assert figure.held == frozenset() and figure.body.skin.handle.visible and figure.body.skin.handle.opacity is None
+    assert all(tuple(n.color) == SKIN_RGB and n.opacity is None for n in figure.manikin.mesh_nodes.values())
+    assert "assumed (held)" not in s.panels.trial.status.content
+
+
+@pytest.mark.slow
+def test_antos_held_legs_and_neck_are_drawn_as_assumed(session_of, tmp_path: Path) -> None:
+    """The walkthrough's trial: BTK's Anto.trc (a wheelchair user, no leg or head markers) through ``posture
+    process``; its held hips, knees, ankles and neck put its thighs, shanks, feet and head in grey, see-through."""
+    from _paths import ROOT
+    from posture.process import process_trial
+    from viewer.scene import HELD_OPACITY, HELD_RGB
+
+    summary = process_trial(ROOT / "data/mocap/BTKData/Input/TRCSamples/Anto.trc", Subject(1.75, 70.0, "male", name="Anto"),
+                            up_axis="z", out_dir=tmp_path / "results" / "Anto")
+    assert set(summary["held_joints"]) == {"neck", "hip_l", "hip_r", "knee_l", "knee_r", "ankle_l", "ankle_r"}
+    s = session_of(tmp_path / "results")
+    figure = s.trial_scene.figure
+    assert figure.held == {"head", "thigh_l", "thigh_r", "shank_l", "shank_r", "foot_l", "foot_r"}
+    pieces = figure.body.comfort
+    assert (tuple(pieces["shank_r"].handle.color), pieces["shank_r"].handle.opacity) == (HELD_RGB, HELD_OPACITY)
+    assert pieces["forearm_r"].handle.opacity is None and tuple(pieces["forearm_r"].handle.color) != HELD_RGB
+    assert "**assumed (held)**: head, thigh_l, thigh_r, shank_l, shank_r, foot_l, foot_r" in s.panels.trial.status.content
 
 
 def test_an_angle_with_a_range_but_no_value_reads_not_measured() -> None:
@@ -301,3 +444,25 @@ def test_the_trial_panel_gives_the_seated_loads_of_the_summary() -> None:
                     "feet 13 %; discomfort index 0.091; RULA 3 (torques.csv, contacts.csv, comfort.csv have every frame).")
     assert loads_markdown({"torques_seated_median_nm": {"torque_l5s1_nm": None}, "comfort": {}}) == ""
     assert loads_markdown(None) == ""
+
+
+def test_the_l5s1_sense_has_one_home() -> None:
+    """The viewer's loads line and 'posture predict' (and 'posture process', through it) word the L5/S1 moment's
+    sign with one function, not two copies; its module imports nothing, so the command line stays light."""
+    import ast
+
+    import posture.moment_sense
+    from _paths import ROOT
+    from posture.commands import predict
+    from viewer import panels
+
+    assert panels.l5s1_sense is predict.l5s1_sense is posture.moment_sense.l5s1_sense
+    assert [posture.moment_sense.l5s1_sense(m) for m in (-0.1, 0.0, 12.0)] == ["extensor", "flexor", "flexor"]
+    tree = ast.parse((ROOT / "posture" / "moment_sense.py").read_text(encoding="utf-8"))
+    imported = [n for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))]
+    assert [ast.unparse(n) for n in imported] == ["from __future__ import annotations"]
+    defined = [ROOT / p for p in ("viewer/panels.py", "posture/commands/predict.py")
+               if "'extensor' if" in (ROOT / p).read_text(encoding="utf-8")
+               or '"extensor" if' in (ROOT / p).read_text(encoding="utf-8")]
+    assert defined == []
+

@@ -234,6 +234,79 @@ def test_vibration_tab_uses_the_five_dof_model(app_factory, tmp_path: Path) -> N
         s.close()
 
 
+def test_overlaid_transmissibility_curves_are_told_apart_and_the_body_named(app_factory, trial_dir: Path) -> None:
+    """A walkthrough: the plot listed 5 curves but showed 3 (the torso's lies on the lower torso's, the left leg's
+    on the right's), and the panel did not say whose body the response was. A curve on another is drawn dashed
+    over it, the one under it wide, and the label says which it lies on; the panel names the body."""
+    from viewer.session import Session
+
+    app = app_factory(trial_dir.parent)
+    s = Session(app, FakeClient(app.server))
+    try:
+        s.show_view("Vibration")
+        plot = s.panels.vibration.plot
+        series = plot.series[1:-1]  # between the frequency axis and the chosen-frequency line
+        names = [str(x["label"]).split(" (")[0] for x in series]
+        assert names == ["head", "torso", "lower_torso", "leg_l", "leg_r"]
+        curves = np.array(plot.data[1:-1])  # (5, F)
+        on = [(j, k) for k in range(5) for j in range(k)
+              if np.max(np.abs(curves[k] - curves[j])) < 0.02 * np.max(curves[j])]
+        assert on == [(1, 2), (3, 4)]  # the model's torso and lower torso, its two legs, coincide
+        styles = [(x["stroke"], x.get("dash", ()), x["width"]) for x in series]
+        for j, k in on:  # the covering curve dashed and narrow on top of a wide one
+            assert series[k].get("dash") and not series[j].get("dash") and series[j]["width"] > series[k]["width"]
+            assert series[k]["label"] == f"{names[k]} (≈ {names[j]})"
+        assert len(set(styles)) == 5 and series[0].get("dash") is None
+        info = s.panels.vibration.info.content
+        assert info.startswith(f"**Body**: {SUBJECT.stature_m:.2f} m, {SUBJECT.mass_kg:.1f} kg, {SUBJECT.sex} "
+                               "(the subject of trial T1) — the 5-DOF model built for this body.")
+        s.show_view("Knowledge base")  # the Vibration view then shakes the sliders' body, and says so
+        s.panels.kb.stature.value = 1.62
+        s.show_view("Vibration")
+        assert s.panels.vibration.info.content.startswith("**Body**: 1.62 m, 75.0 kg, male (the Knowledge-base view's body)")
+    finally:
+        s.close()
+
+
+def test_mp4_export_says_how_far_its_recording_is(app_factory, trial_dir: Path, monkeypatch) -> None:
+    """A walkthrough: a 45 s MP4 recording (software WebGL) showed nothing, the panel still reading 'Sent STS1.glb'.
+    The panel says it is recording, frame by frame, then what it sent; the buttons wait meanwhile."""
+    from viewer import export
+    from viewer.session import Session
+
+    app = app_factory(trial_dir.parent)
+    s = Session(app, FakeClient(app.server))
+    said, pressable = [], []
+
+    class Info:  # the export panel's line, every message kept
+        content = ""
+
+        def __setattr__(self, name, value):
+            said.append(value)
+            pressable.append(not s.panels.export.mp4.disabled)
+
+    def render(client, *args, **kwargs):  # the browser's frame (no browser here)
+        return np.full((*export.RENDER_HW, 3), 200, np.uint8)
+
+    monkeypatch.setattr(export, "render", render)
+    monkeypatch.setattr(export, "MP4_MAX_FRAMES", 6)
+    try:
+        s.panels.export.info = Info()
+        s._export("mp4")  # what the button does
+        n = 6  # 60 frames, every 10th
+        assert said[:2] == ["Recording the MP4 …", f"Recording the MP4: frame 1 / {n} …"]
+        assert said[1:n + 1] == [f"Recording the MP4: frame {i} / {n} …" for i in range(1, n + 1)]
+        assert said[n + 1] == f"Recorded {n} frames; encoding the MP4 …"
+        name, data = s.client.downloads[-1]
+        assert name == "T1.mp4" and said[-1] == f"Sent T1.mp4 ({n} frames, {len(data) / 1e3:.0f} kB)."
+        assert not any(pressable[:-1]) and pressable[-1] and not s.panels.export.mp4.disabled
+        said.clear()
+        s._export("glb")  # the others say what they sent, as before
+        assert said == [f"Sent T1.glb ({len(s.client.downloads[-1][1]) / 1e3:.0f} kB)."]
+    finally:
+        s.close()
+
+
 # -- lifecycle ---------------------------------------------------------------------------------
 def test_server_binds_loopback_and_frees_its_port(tmp_path: Path) -> None:
     from viewer.app import ViewerApp

@@ -36,6 +36,7 @@ from posture.angle_names import ANGLE_COLUMNS, ANGLE_NAMES
 from posture.package import bundled_package, load_package
 from posture.results import TrialResult, read_results
 from posture.scale import skeleton_for
+from posture.seat import seat_from_package
 from posture.vibration import FiveDOF, iso2631
 from posture.vibration.fivedof import MASS_MAP
 from skeletons import Subject
@@ -45,6 +46,7 @@ from skeletons.errors import PostureError, ViewerError
 from . import access
 from . import scene as sc
 from .panels import DEFAULT_BODY, angle_label, plain
+from .seat import Seat, seat_of_document
 from .session import CAMERA_AT_PELVIS_M, CAMERA_FROM_PELVIS_M, Session
 from .source import Source, open_source
 
@@ -212,8 +214,8 @@ class ViewerApp:
     def _warm(self) -> None:
         """Fit the body the first page will show before a browser asks (the surface takes 0.2-0.7 s)."""
         try:
-            if self.source.entries:
-                subject = read_results(self.source.entries[0].folder, fields=("summary",)).subject
+            if self.source.trials:
+                subject = read_results(self.source.trials[0], fields=("summary",)).subject
             else:
                 subject = Subject(*DEFAULT_BODY)
             if subject is not None:
@@ -254,11 +256,33 @@ class ViewerApp:
         ranges = {a: (lo, hi) for a, lo, hi in zip(table["angle"], table["low_deg"], table["high_deg"])}
         return verdicts, ranges
 
-    def seated_q(self, skeleton: Any) -> np.ndarray:
-        """The skeleton's neutral seated q with the pelvis (mid hip joint centres) at the SgRP."""
+    def seated_q(self, skeleton: Any, h_point_m: np.ndarray | None = None) -> np.ndarray:
+        """The skeleton's neutral seated q with the pelvis (mid hip joint centres) at ``h_point_m``, else at the SgRP."""
         q = skeleton.neutral_q()
-        q[:3] = self.package.sgrp_m
+        q[:3] = self.package.sgrp_m if h_point_m is None else h_point_m
         return q
+
+    def seat_in_package(self, skeleton: Any, q: np.ndarray) -> Seat:
+        """The package's seat where the body of posture ``q`` sits on the track (``posture.seat.seat_from_package``
+        at its H-point, the mid hip joint centre), in seat.json's form; not at the SgRP, a fixed design point (a
+        walkthrough: a 1.75 m man's feet hovered behind the pedals, his hands off the rim)."""
+        h = skeleton.frame_positions(q, {"h": skeleton.joint_centre_frames["mid_hip"]})["h"]
+        seat = seat_from_package(self.package, skeleton=skeleton, q=np.asarray(q, float)[None, :], h_point_m=h)
+        return seat_of_document(seat.to_dict(), f"package {self.package.name}")
+
+    def kb_h_point(self, prediction: dict) -> tuple[np.ndarray | None, str]:
+        """(H-point, m, or None; where the body is seated, in words) of a knowledge-base answer: its
+        ``positions_m`` H-point when the knowledge base holds seat positions in the package shown."""
+        pos = prediction.get("positions_m") or {}
+        x, z = pos.get("h_point_x_m"), pos.get("h_point_z_m")
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in (x, z)):
+            return None, "at the package's SgRP: the knowledge base holds no seat position"
+        frame = (self.source.kb.metadata.get("package") or {}).get("name")  # the package the positions are in
+        if frame != self.package.name:
+            return None, (f"at the package's SgRP: the knowledge base's H-point is in package {frame!r}, "
+                          f"not in {self.package.name!r} shown")
+        return (np.array([x, float(self.package.sgrp_m[1]), z]),
+                f"at the knowledge base's H-point (x {x:.3f} m, z {z:.3f} m)")
 
     def package_posture(self, skeleton: Any) -> tuple[np.ndarray, str, dict[str, str]]:
         """(q, description, comfort verdicts) of posture.predict.predict_posture in the package.
@@ -290,10 +314,11 @@ class ViewerApp:
         d = prediction if prediction is not None else self.kb_prediction(stature_m, mass_kg, sex)
         if d is None:
             return None
-        q, worst = predict.pose_from_angles(skeleton, d["angles_deg"], q_start=self.seated_q(skeleton))
+        h_point, seated = self.kb_h_point(d)
+        q, worst = predict.pose_from_angles(skeleton, d["angles_deg"], q_start=self.seated_q(skeleton, h_point))
         flag = " — extrapolated" if d["extrapolated"] else ""
         return q, (f"knowledge-base posture{flag} ({len(d['angles_deg'])} predicted angles matched "
-                   f"to within {worst:.1f} deg)"), dict(d["comfort"].get("verdicts", {}))
+                   f"to within {worst:.1f} deg), seated {seated}"), dict(d["comfort"].get("verdicts", {}))
 
     #: beyond this many sd outside the measured subjects the Knowledge-base panel calls its prediction a guess
     #: (a project choice; under it, "extrapolates a little")
@@ -323,8 +348,9 @@ class ViewerApp:
         return "\n".join(lines)
 
     def vibration_response(self, stature_m: float, mass_kg: float, sex: str, freq_hz: float,
-                           seat_rms_ms2: float) -> dict[str, Any]:
-        """The 5-DOF model of this body at ``freq_hz``: curves, displacements, ISO 2631-1 label."""
+                           seat_rms_ms2: float, *, whose: str = "") -> dict[str, Any]:
+        """The 5-DOF model of this body at ``freq_hz``: curves, displacements, ISO 2631-1 label; the text names
+        the body (``whose``: where it comes from, e.g. "the trial's subject S4")."""
         model = FiveDOF.for_subject(Subject(stature_m, mass_kg, sex))
         names = tuple(model.mass_names)
         curves = np.asarray(model.transmissibility(VIBRATION_FREQ_HZ))
@@ -335,7 +361,9 @@ class ViewerApp:
         largest = max(max(abs(d) for d in displacement.values()), 1e-12)
         exaggeration = VIBRATION_SHOWN_M / largest
         rows = "\n".join(f"| {n} | {abs(t_f[k]):.2f} | {1e3 * abs(displacement[n]):.2f} |" for k, n in enumerate(names))
-        text = (f"**{freq_hz:.1f} Hz, seat {seat_rms_ms2:.2f} m/s² r.m.s.** — body parts drawn ×{exaggeration:.0f}\n\n"
+        body = f"**Body**: {stature_m:.2f} m, {mass_kg:.1f} kg, {sex}" + (f" ({plain(whose)})" if whose else "")
+        text = (f"{body} — the 5-DOF model built for this body.\n\n"
+                f"**{freq_hz:.1f} Hz, seat {seat_rms_ms2:.2f} m/s² r.m.s.** — body parts drawn ×{exaggeration:.0f}\n\n"
                 f"| mass | \\|T\\| | peak (mm) |\n|:---|---:|---:|\n{rows}\n\n{_iso_label(freq_hz, seat_rms_ms2)}")
         return {"names": names, "curves": curves, "displacement_m": displacement, "exaggeration": exaggeration,
                 "mass_map": MASS_MAP, "text": text}

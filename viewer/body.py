@@ -3,9 +3,9 @@
 ``skeletons.body_mesh`` shapes the surface to the subject and turns each configuration q into
 a world rotation and pivot per body part; here the surface goes to the browser once as a viser
 skinned mesh (``add_mesh_skinned``: three.js skinning, the four largest weights of each vertex)
-and each frame sends only the parts' poses. The comfort colours need one colour per segment, so
-they use a second copy cut into one skinned mesh per segment (made on first use); only the
-copy on screen is posed.
+and each frame sends only the parts' poses. The comfort colours need one colour per segment, and a
+segment the fit held is drawn grey and see-through, so these use a second copy cut into one skinned
+mesh per segment (made on first use); only the copy on screen is posed.
 
 Scene paths: ``<root>/body/skin`` and ``<root>/body/comfort/<segment>``.
 """
@@ -19,7 +19,7 @@ import trimesh
 
 from skeletons.body_mesh import PART_SEGMENT, BodyModel, BodyPoser, BodyShape, PartPoses, skin
 
-from .scene import SKIN_RGB, wxyz_of
+from .scene import HELD_OPACITY, SKIN_RGB, wxyz_of
 
 #: opacity of the surface while the skeleton, markers and residuals are shown inside it
 SEE_THROUGH_OPACITY = 0.35
@@ -127,6 +127,8 @@ class SkinnedBody:
         self.comfort: dict[str, _Piece] | None = None
         self.colours: dict[str, tuple[int, int, int]] | None = None
         self.opacity: float | None = None
+        #: segments the fit held, drawn see-through on the per-segment copy (``piece_opacity``)
+        self.held: frozenset[str] = frozenset()
         self.visible = True
         self.q: np.ndarray | None = None
         self.poses: PartPoses | None = None
@@ -170,15 +172,30 @@ class SkinnedBody:
 
     def set_opacity(self, opacity: float | None) -> None:
         self.opacity = opacity
-        for piece in [self.skin, *(self.comfort or {}).values()]:
-            piece.handle.opacity = opacity
+        self._apply_opacity()
+
+    def set_held(self, segments: frozenset[str]) -> None:
+        """Segments the fit held: see-through on the per-segment copy (``set_colours`` shows it)."""
+        self.held = frozenset(segments)
+        self._apply_opacity()
+
+    def piece_opacity(self, segment: str | None) -> float | None:
+        """The surface's opacity (None: opaque), and at most ``HELD_OPACITY`` on a held segment."""
+        if segment not in self.held:
+            return self.opacity
+        return HELD_OPACITY if self.opacity is None else min(self.opacity, HELD_OPACITY)
+
+    def _apply_opacity(self) -> None:
+        for seg, piece in [(None, self.skin), *(self.comfort or {}).items()]:
+            if piece.handle.opacity != self.piece_opacity(seg):
+                piece.handle.opacity = self.piece_opacity(seg)
 
     def set_colours(self, rgb: Mapping[str, tuple[int, int, int]] | None) -> None:
-        """Segment colours (comfort verdicts) on the surface; None: the plain skin."""
+        """Segment colours (comfort verdicts, held segments) on the surface; None: the plain skin."""
         if rgb is not None and self.comfort is None:
             faces = self.shape.model.faces
             self.comfort = {seg: _add_piece(self.scene, f"{self.root}/body/comfort/{seg}", self.poser, faces[ids],
-                                            SKIN_RGB, self.opacity)
+                                            SKIN_RGB, self.piece_opacity(seg))
                             for seg, ids in self.segment_faces().items()}
             for piece in self.comfort.values():
                 piece.handle.visible = False
@@ -240,6 +257,7 @@ class SkinnedBody:
                 self.comfort = None
         self.q, self.poses = None, None
         self.offsets_m = np.zeros((len(shape.model.part_names), 3))
+        self.set_held(frozenset())  # another body: nothing of it is held until its figure says so
         self.rebound = True
         return True
 

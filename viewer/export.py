@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import tempfile
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import cv2
 import numpy as np
@@ -106,17 +106,27 @@ def write_mp4(path: str | Path, frames: list[np.ndarray], fps: float) -> Path:
     return Path(path)
 
 
-def trial_frames(session: Any, max_frames: int = MP4_MAX_FRAMES) -> tuple[list[np.ndarray], float]:
-    """Rendered frames of the session's trial with the angle overlay, and their frame rate."""
+#: ``progress(done, total)``: called before each frame is rendered (done = 0 .. total - 1) and once after the last
+Progress = Callable[[int, int], None]
+
+
+def trial_frames(session: Any, max_frames: int | None = None, progress: Progress | None = None
+                 ) -> tuple[list[np.ndarray], float]:
+    """Rendered frames of the session's trial with the angle overlay (at most ``max_frames``, default
+    ``MP4_MAX_FRAMES``), and their frame rate; ``progress`` hears how far it is (a browser with software WebGL
+    takes 45 s for 240 frames)."""
     trial = session.trial
     if trial is None or trial.q is None or session.trial_scene.figure is None:
         raise ViewerError("mp4: no trial posture to film (q.npy or summary.json missing). Load a finished trial.")
     n = trial.n_frames
-    stride = max(1, math.ceil(n / max_frames))
+    stride = max(1, math.ceil(n / (max_frames or MP4_MAX_FRAMES)))
     rate = (trial.rate_hz or 1.0) / stride
+    shown = range(0, n, stride)
     session.playback.pause()
     frames = []
-    for i in range(0, n, stride):
+    for i in shown:
+        if progress is not None:
+            progress(len(frames), len(shown))
         session.show_frame(i)
         session.client.flush()
         rgb = render(session.client)
@@ -124,11 +134,15 @@ def trial_frames(session: Any, max_frames: int = MP4_MAX_FRAMES) -> tuple[list[n
         verdicts, _ = session.app.verdicts(angles)
         bgr = draw_overlay(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), f"{trial.name}  frame {i + 1}/{n}", angles, verdicts)
         frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+    if progress is not None:
+        progress(len(frames), len(shown))
     return frames, rate
 
 
-def for_session(session: Any, kind: str, out_dir: str | Path | None = None) -> tuple[str, bytes]:
-    """(file name, bytes) of an export of this browser's view: ``png``, ``glb`` or ``mp4``."""
+def for_session(session: Any, kind: str, out_dir: str | Path | None = None, progress: Progress | None = None
+                ) -> tuple[str, bytes]:
+    """(file name, bytes) of an export of this browser's view: ``png``, ``glb`` or ``mp4`` (``progress``: its
+    frames, ``trial_frames``)."""
     figure = session.figure()
     on_trial = session.scene_of_view() is session.trial_scene
     stem = session.trial.name if on_trial and session.trial is not None else \
@@ -142,7 +156,7 @@ def for_session(session: Any, kind: str, out_dir: str | Path | None = None) -> t
     if kind == "mp4":
         if not on_trial:
             raise ViewerError("mp4: films a trial. Open the Trial view first.")
-        frames, fps = trial_frames(session)
+        frames, fps = trial_frames(session, progress=progress)
         with tempfile.TemporaryDirectory(prefix="posture-mp4-") as tmp:  # the results folder stays as written
             path = write_mp4(Path(out_dir or tmp) / f"{stem}.mp4", frames, fps)
             return path.name, path.read_bytes()

@@ -4,18 +4,25 @@ The Trial view and the Knowledge-base view each own one ``Figure`` under their s
 (``/trial``, ``/kb``). What is drawn follows the browser's ``Display`` choices: the body
 surface, the skeleton (capsules; the trial's markers and residual lines go with it, and the
 surface turns see-through so they show), and the comfort colours (each segment in the colour
-of its angles' worst comfort verdict, on the surface and the capsules alike).
+of its angles' worst comfort verdict, on the surface and the capsules alike). A segment whose
+joint the fit held near the neutral posture for lack of markers (summary.json ``held_joints``) is
+assumed, not measured: it is drawn grey and see-through on both, whatever the display.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Iterable, Mapping
 
 import numpy as np
 
 from . import scene as sc
 from .body import SEE_THROUGH_OPACITY, SkinnedBody
 from .panels import segment_colours
+
+
+def held_segments(skeleton: Any, held_joints: Iterable[str]) -> frozenset[str]:
+    """The segments the held joints move (``Skeleton.joint_segments``: a held knee holds the shank)."""
+    return frozenset(skeleton.joint_segments[j] for j in held_joints if j in skeleton.joint_segments)
 
 
 @dataclass
@@ -49,6 +56,7 @@ class Figure:
         self.manikin = sc.Manikin(scene, skeleton, sc.segment_frames(skeleton), root=f"{root}/manikin",
                                   visible=display.skeleton or self.body is None or not display.body)
         self.verdicts: dict[str, str] = {}
+        self.held: frozenset[str] = frozenset()
         self.offsets_m: dict[str, np.ndarray] = {}
         self.display = display
         self.apply(display)
@@ -80,11 +88,20 @@ class Figure:
         self.verdicts = dict(verdicts)
         self._colour()
 
+    def set_held(self, segments: Iterable[str]) -> None:
+        """The segments the fit held (``held_segments``): grey and see-through, capsules and surface."""
+        self.held = frozenset(segments)
+        self.manikin.set_held(self.held)
+        if self.body is not None:
+            self.body.set_held(self.held)
+        self._colour()
+
     def _colour(self) -> None:
         rgb = segment_colours(self.verdicts) if self.display.comfort else {}
+        rgb.update({s: sc.HELD_RGB for s in self.held})  # assumed, whatever its angles' verdicts
         self.manikin.set_colors(rgb)
         if self.body is not None:
-            self.body.set_colours(rgb if self.display.comfort else None)
+            self.body.set_colours(rgb if self.display.comfort or self.held else None)
 
     def set_offsets(self, offsets_m: Mapping[str, np.ndarray]) -> None:
         """World offsets of segments (the vibration response), applied to capsules and surface."""

@@ -25,6 +25,7 @@ import viser
 import viser.uplot as uplot
 
 from posture.angle_names import ANGLE_COLUMNS, ANGLE_NAMES
+from posture.moment_sense import l5s1_sense
 from posture.results import GAP_FOLDER, RESIDUALS
 from skeletons.sides import split_side
 
@@ -136,7 +137,7 @@ def loads_markdown(summary: Mapping[str, Any] | None) -> str:
     parts = []
     l5s1 = (summary.get("torques_seated_median_nm") or {}).get("torque_l5s1_nm")
     if l5s1 is not None and math.isfinite(l5s1):  # internal moment, negative = extensor (docs/CONTRACTS.md)
-        parts.append(f"L5/S1 moment {l5s1:.1f} N m ({'extensor' if l5s1 < 0 else 'flexor'})")
+        parts.append(f"L5/S1 moment {l5s1:.1f} N m ({l5s1_sense(l5s1)})")
     shares = {k: v for k, v in (summary.get("contact_shares_seated") or {}).items()
               if k in ("pan", "backrest", "feet", "wheel") and v is not None}
     if shares:
@@ -179,6 +180,22 @@ def gap_markdown(trial: Any, top: int = 8) -> str:
                      "On the body, a line joins each measured marker to the model's: green under 2 cm, "
                      "orange to 4 cm, red beyond (OpenSim's acceptance)." + hint)
     return text + "\n".join(lines)
+
+
+#: the status word of a segment the fit held (the Trial status line, the legend)
+HELD_WORD = "assumed (held)"
+
+
+def held_markdown(held_joints: list[str], segments: list[str]) -> str:
+    """One line of the Trial status: which segments are assumed, not measured, and how they are drawn
+    ('' when none is). A walkthrough: Anto's held legs were drawn like measured ones, with no cue."""
+    from .scene import HELD_RGB
+
+    if not segments:
+        return ""
+    return (f"{swatch(HELD_RGB)} **{HELD_WORD}**: {', '.join(plain(s) for s in segments)} — the fit held "
+            f"{', '.join(plain(j) for j in held_joints)} near the neutral posture for lack of markers; drawn grey "
+            "and see-through, their angles read 'not measured'.")
 
 
 def problems_markdown(lines: list[str]) -> str:
@@ -355,6 +372,29 @@ class KbPanel:
             handle.on_update(lambda _: callback(*self.body()))
 
 
+#: two curves closer than this share of the first's peak are drawn one over the other (the 5-DOF model's torso
+#: and lower torso, its two legs: a walkthrough saw 3 of the 5 curves listed)
+OVERLAY_SHARE = 0.02
+#: line width of a curve another covers, and of the others; dash patterns of the covering curves, px
+UNDER_WIDTH, CURVE_WIDTH, OVERLAY_DASHES = 6.0, 2.0, ((7.0, 5.0), (2.0, 4.0), (12.0, 4.0, 2.0, 4.0))
+
+
+def curve_series(magnitude: np.ndarray, names: list[str]) -> list[Any]:
+    """uPlot series of the curves (F, n): a curve that lies on an earlier one is drawn on top of it dashed and
+    narrow, the one under it wide, and its label names it ('lower_torso (≈ torso)')."""
+    peak = np.maximum(np.nanmax(np.abs(magnitude), axis=0), 1e-12)
+    on = {k: next((j for j in range(k) if np.nanmax(np.abs(magnitude[:, k] - magnitude[:, j])) < OVERLAY_SHARE * peak[j]),
+                  None) for k in range(len(names))}
+    under = {j for j in on.values() if j is not None}
+    series, dashes = [], iter(OVERLAY_DASHES * len(names))
+    for k, name in enumerate(names):
+        style: dict[str, Any] = {"stroke": PALETTE[k % len(PALETTE)], "width": UNDER_WIDTH if k in under else CURVE_WIDTH}
+        if on[k] is not None:
+            style.update(dash=next(dashes), label=f"{name} (≈ {names[on[k]]})")
+        series.append(uplot.Series(**{"label": name, **style}))
+    return series
+
+
 @dataclass
 class VibrationPanel:
     """Vibration view: frequency and seat amplitude -> 5-DOF response, transmissibility, ISO label."""
@@ -391,8 +431,7 @@ class VibrationPanel:
         curves = np.concatenate([magnitude[:i], [at, at], magnitude[i:]])
         marker = np.zeros(x.shape)
         marker[i + 1] = float(np.max(magnitude))
-        series = [uplot.Series(label="f (Hz)")]
-        series += [uplot.Series(label=n, stroke=PALETTE[k % len(PALETTE)], width=2) for k, n in enumerate(names)]
+        series = [uplot.Series(label="f (Hz)")] + curve_series(magnitude, names)
         series.append(uplot.Series(label=f"{chosen_hz:.1f} Hz", stroke="#000000", width=1.5, dash=(4.0, 3.0)))
         data = (x,) + tuple(curves[:, k] for k in range(curves.shape[1])) + (marker,)
         self.plot = replace_uplot(self.gui, self.tab, self.plot, data, tuple(series),
@@ -421,18 +460,20 @@ VIEWS = ("Trial", "Knowledge base", "Vibration", "Gap")
 
 def legend_markdown() -> str:
     """What every colour on screen means."""
-    from .scene import CONTACT_RGB, FIXTURE_RGB, MEASURED_RGB, MODEL_RGB, POINT_STYLE, RESIDUAL_RGB
+    from .scene import CONTACT_RGB, FIXTURE_RGB, HELD_RGB, MEASURED_RGB, MODEL_RGB, POINT_STYLE, RESIDUAL_RGB
 
     good, fair, bad = RESIDUAL_RGB
     return "\n\n".join([
         "**Comfort** (segments, angle table): " + " · ".join(VERDICT_MARK[v] for v in VERDICT_RGB)
         + " (the worst verdict of a segment's angles)",
+        f"**{HELD_WORD.capitalize()}** {swatch(HELD_RGB)}: grey and see-through, a segment whose joint the fit held "
+        "near the neutral posture for lack of markers (its angles read 'not measured')",
         f"**Markers** (with the skeleton): {swatch(MEASURED_RGB, '●')} measured · {swatch(MODEL_RGB, '●')} model; "
         f"the line between them {swatch(good)} < 2 cm · {swatch(fair)} 2–4 cm · {swatch(bad)} > 4 cm",
         f"**Arrows** {swatch(CONTACT_RGB)}: contact forces, 1 mm per N (the seat's and backrest's arriving at their point, "
         "the feet's leaving it)",
         f"**Seat** {swatch(FIXTURE_RGB)}: the trial's seat.json (for a predicted posture with the package's wheel and "
-        "pedals); in the Knowledge-base view the package's seat at its SgRP, wheel and pedals",
+        "pedals); in the Knowledge-base view the package's wheel and pedals and its seat where the body sits",
         "**Points**: " + " · ".join(f"{swatch(rgb, '●')} {label}" for label, rgb in POINT_STYLE.values())
         + " (H-point: the manikin's mid hip joint centre; eye point: the body's mid-eye)",
     ])

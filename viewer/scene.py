@@ -38,6 +38,9 @@ MESH_UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 #: contact force arrows: metres of arrow per newton
 ARROW_M_PER_N = 1.0e-3
 SKIN_RGB = (222, 196, 170)
+#: a segment whose joint the fit held near the neutral posture for lack of markers (``held_joints`` of
+#: summary.json): assumed, not measured, so drawn grey and see-through (on the capsules and the surface)
+HELD_RGB, HELD_OPACITY = (128, 132, 140), 0.6
 
 
 def capsule_mesh(length_m: float, radius_m: float) -> trimesh.Trimesh:
@@ -136,6 +139,7 @@ class Manikin:
         self.nodes: dict[str, Any] = {}
         self.mesh_nodes: dict[str, Any] = {}
         self.colours: dict[str, tuple[int, int, int]] = {}
+        self.held: frozenset[str] = frozenset()  # segments drawn see-through (``HELD_OPACITY``)
         self.q: np.ndarray | None = None
         self.offsets_m: dict[str, np.ndarray] = {}
         self.visible = False
@@ -154,10 +158,22 @@ class Manikin:
             self.nodes[s] = self.scene.add_frame(f"{self.root}/{s}", show_axes=False)
             self.mesh_nodes[s] = self.scene.add_mesh_simple(
                 f"{self.root}/{s}/mesh", vertices=mesh.vertices.astype(np.float32), faces=mesh.faces.astype(np.uint32),
-                color=self.colour_of(s), flat_shading=False, cast_shadow=False, receive_shadow=False)
+                color=self.colour_of(s), opacity=self.opacity_of(s), flat_shading=False, cast_shadow=False,
+                receive_shadow=False)
 
     def colour_of(self, segment: str) -> tuple[int, int, int]:
         return tuple(self.colours.get(segment, SKIN_RGB))
+
+    def opacity_of(self, segment: str) -> float | None:
+        """``HELD_OPACITY`` for a held segment, None (opaque) for the others."""
+        return HELD_OPACITY if segment in self.held else None
+
+    def set_held(self, segments: frozenset[str]) -> None:
+        """The segments the fit held (drawn see-through; their colour is the caller's, ``set_colors``)."""
+        self.held = frozenset(segments)
+        for s, node in self.mesh_nodes.items():
+            if node.opacity != self.opacity_of(s):
+                node.opacity = self.opacity_of(s)
 
     def show(self, visible: bool) -> None:
         """Show or hide the segments; hidden ones are not moved (re-posed when shown)."""

@@ -19,6 +19,8 @@ import trimesh
 from posture.results import SEAT
 from skeletons.errors import ViewerError
 
+from .scene import package_meshes
+
 #: thickness of the drawn pan and backrest, m (the file gives their surfaces only)
 THICKNESS_M = 0.06
 #: drawn size of the floor plate, m
@@ -92,6 +94,11 @@ def read_seat(folder: str | Path) -> Seat | None:
         d = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ViewerError(f"{path}: unreadable ({type(exc).__name__}: {exc}). Re-run 'posture process'.") from None
+    return seat_of_document(d, path)
+
+
+def seat_of_document(d: Any, path: str | Path) -> Seat:
+    """A ``Seat`` from a seat.json document (``posture.seat.SeatGeometry.to_dict()``); ``path`` names it in errors."""
     if not isinstance(d, Mapping) or d.get("schema") != 1:
         raise ViewerError(f"{path}: schema {d.get('schema') if isinstance(d, Mapping) else None!r}, expected 1. "
                           "Re-run 'posture process' with this version.")
@@ -112,7 +119,7 @@ def read_seat(folder: str | Path) -> Seat | None:
             raise ViewerError(f"{where}: wheel: {w!r} is not an object. Re-run 'posture process'.")
         wheel = (_vector(w, "centre_m", f"{where}: wheel"), _size(w, "radius_m", f"{where}: wheel"),
                  _unit(_vector(w, "normal", f"{where}: wheel"), f"{where}: wheel.normal"))
-    return Seat(str(d.get("source", "")), str(d.get("how", "")), pan, backrest, floor, wheel, path)
+    return Seat(str(d.get("source", "")), str(d.get("how", "")), pan, backrest, floor, wheel, Path(path))
 
 
 def _frame(normal: np.ndarray, along: np.ndarray) -> np.ndarray:
@@ -157,6 +164,17 @@ def seat_meshes(seat: Seat) -> dict[str, trimesh.Trimesh]:
         rim.apply_transform(T)
         out["steering_wheel"] = rim
     return out
+
+
+def package_fixtures(package: Any, seat: Seat | None) -> dict[str, trimesh.Trimesh]:
+    """A vehicle package's wheel and pedals (``scene.package_meshes``) with ``seat``'s pan and backrest where the
+    body sits on the track; the package's own seat at its SgRP when ``seat`` is None. A walkthrough's 1.62 m
+    driver sat 19 cm in front of a level seat drawn at the rearmost position (the SgRP)."""
+    meshes = package_meshes(package)
+    if seat is None:
+        return meshes
+    return {**{k: v for k, v in meshes.items() if not k.startswith("seat_")},
+            **{k: v for k, v in seat_meshes(seat).items() if k.startswith("seat_")}}
 
 
 def seat_markdown(seat: Seat | None) -> str:

@@ -27,9 +27,10 @@ from skeletons.errors import PostureError, ViewerError
 
 from . import export
 from . import scene as sc
-from .figure import Display, Figure
-from .panels import Panels, Playback, angle_table_markdown, gap_markdown, loads_markdown, plain, problems_markdown
-from .seat import read_seat, seat_markdown, seat_meshes
+from .figure import Display, Figure, held_segments
+from .panels import (Panels, Playback, angle_table_markdown, gap_markdown, held_markdown, loads_markdown, plain,
+                     problems_markdown)
+from .seat import package_fixtures, read_seat, seat_markdown, seat_meshes
 from .views import ViewScene
 
 if TYPE_CHECKING:
@@ -107,7 +108,8 @@ class Session:
         self.display = Display()
         self.trial: TrialResult | None = None
         self.showing = "nothing"
-        self.panels = Panels.build(client.gui, [e.label for e in app.source.entries], app.source.describe())
+        self.panels = Panels.build(client.gui, [e.label for e in app.source.entries],
+                                   app.source.describe(folder_name_only=True))
         self.view = "Trial"
         self.trial_scene = ViewScene(client.scene, "/trial")
         self.kb_scene = ViewScene(client.scene, "/kb", visible=False)
@@ -129,9 +131,9 @@ class Session:
         self.predictor = LatestWorker(self._predict) if app.predict else None
         self._wire()
         if app.source.trials:
-            self.load_trial(0)
+            self.load_trial(0)  # the best first (a row without a folder only when every folder is unfinished)
         else:
-            self.panels.trial.status.content = f"⚠ {plain(app.source.describe())}"
+            self.panels.trial.status.content = f"⚠ {plain(app.source.describe(folder_name_only=True))}"
             self.panels.trial.set_length(0)
             self.panels.gap.content = "No trial loaded."
             self.show_view(KB_VIEW)
@@ -187,6 +189,8 @@ class Session:
             self.kb_framed = True
             self.show_body(*self.panels.kb.body())
             self.frame_camera()
+        if name == "Vibration":  # the body last shown may have changed since (another trial)
+            self.show_vibration()
 
     def scene_of_view(self) -> ViewScene:
         """The scene shown now (the Vibration view shows the one opened before it)."""
@@ -228,9 +232,12 @@ class Session:
         with self.lock:
             t = self.panels.trial
             entry = self.app.source.entries[index]
+            if entry.folder is None:
+                self._show_not_run(entry)
+                return
             trial = read_results(entry.folder)
             problems = trial.problems()
-            body_note = ""
+            body_note, held_line = "", ""
             if trial.q is not None:
                 try:
                     skeleton = self.app.skeleton_of_trial(trial)
@@ -238,7 +245,11 @@ class Session:
                         raise ViewerError(f"{trial.folder / 'q.npy'}: {trial.q.shape[1]} coordinates; the subject's "
                                           f"skeleton has nq={skeleton.model.nq}. Re-run 'posture process'.")
                     shape, body_note = self.app.body_shape(skeleton.subject)
-                    self.trial_scene.set_figure(skeleton, shape, self.display)
+                    figure = self.trial_scene.set_figure(skeleton, shape, self.display)
+                    held_joints = [str(j) for j in (trial.summary or {}).get("held_joints") or []]
+                    held = held_segments(skeleton, held_joints)
+                    figure.set_held(held)
+                    held_line = held_markdown(held_joints, [seg for seg in skeleton.segments.index if seg in held])
                 except PostureError as exc:
                     problems.append(f"{exc} The manikin is not shown.")
                     trial = replace(trial, q=None)
@@ -253,6 +264,7 @@ class Session:
             warnings = [f"pipeline: {w}" for w in (trial.summary or {}).get("warnings", [])[:MAX_WARNINGS]]
             frames = f"{trial.n_frames} frame{'' if trial.n_frames == 1 else 's'}"  # before the reasons, which end in '.'
             t.status.content = (f"**{plain(trial.name)}** — {state}, {frames}{quality}\n\n"
+                                + (f"{held_line}\n\n" if held_line else "")
                                 + problems_markdown(problems + warnings) + f"\n\n{plain(self.seat_text)}"
                                 + (f"\n\n{loads}" if (loads := loads_markdown(trial.summary)) else ""))
             self.playback = Playback(trial.n_frames, trial.rate_hz or 1.0, self.show_frame)
@@ -265,6 +277,30 @@ class Session:
                 self.show_view("Trial")
             self.frame_camera()  # once per trial
             self._touch_later(self.trial_scene)
+
+    def _show_not_run(self, entry: Any) -> None:
+        """A batch row that failed before writing a results folder: its reason, and nothing to draw."""
+        t = self.panels.trial
+        self.trial, self.trial_package, self.showing = None, None, f"failed row {entry.name}"
+        with self.client.atomic():
+            self.trial_scene.clear_figure()
+            self.trial_scene.set_fixtures(None, {})
+            self.trial_scene.mark({})
+            self.contacts.update({}, {})
+            self.markers.update(np.zeros((0, 3)), np.zeros((0, 3)))
+        self.panels.display.note.content = ""
+        reason = "; ".join(entry.reasons)
+        t.status.content = (f"**{plain(entry.name)}** — quality **failed** before writing a results folder "
+                            f"(batch_summary.csv): {plain(reason)}\n\nNothing to draw. Correct what the reason "
+                            "names in the manifest and run the batch again ('--resume' keeps the trials done).")
+        self.playback = Playback(0, 1.0, self.show_frame)
+        t.set_length(0)
+        t.counter.content = "Frame –"
+        t.table.content = ""
+        t.show_plot(None)
+        self.panels.gap.content = f"{plain(entry.name)}: no results folder, so no gap to show."
+        if self.view not in TRIAL_VIEWS:
+            self.show_view("Trial")
 
     def _touch_later(self, view: Any) -> None:
         """A rebound body is posed again in the browser once it has rendered the new meshes
@@ -295,13 +331,9 @@ class Session:
             seat = read_seat(trial.folder)
         except ViewerError as exc:
             seat, problems = None, [f"{exc} The seat is not drawn."]
-        if package is not None:
-            meshes = sc.package_meshes(package)
-            if seat is not None:  # the seat where the prediction put it on its track (seat.json), not at the SgRP:
-                # a walkthrough's 1.62 m driver sat 19 cm in front of a level seat drawn at the rearmost position
-                meshes = {**{k: v for k, v in meshes.items() if not k.startswith("seat_")},
-                          **{k: v for k, v in seat_meshes(seat).items() if k.startswith("seat_")}}
-            self.trial_scene.set_fixtures(("package", package.name, None if seat is None else str(seat.path)), meshes)
+        if package is not None:  # the seat where the prediction put it on its track (seat.json), not at the SgRP
+            self.trial_scene.set_fixtures(("package", package.name, None if seat is None else str(seat.path)),
+                                          package_fixtures(package, seat))
             self.seat_text = (f"Predicted in package {package.name}: its wheel and pedals are drawn, and "
                               + ("the seat where the prediction put it. " + seat_markdown(seat) if seat is not None
                                  else "its seat at the SgRP (no seat.json)."))
@@ -397,7 +429,12 @@ class Session:
             figure = self.kb_scene.set_figure(skeleton, shape, self.display)
             figure.pose(q)
             figure.set_verdicts(verdicts or {})
-            self.kb_scene.set_fixtures(("package", self.app.package.name), sc.package_meshes(self.app.package))
+            try:
+                seat = self.app.seat_in_package(skeleton, q)  # where this body sits, not at the SgRP
+            except PostureError as exc:
+                seat, note = None, f"{note}⚠ The seat is drawn at the SgRP: {exc}\n\n"
+            where = () if seat is None else tuple(np.round(np.r_[seat.pan.point_m, seat.pan.normal], 4))
+            self.kb_scene.set_fixtures(("package", self.app.package.name, where), package_fixtures(self.app.package, seat))
             self.kb_scene.mark(self._points_of(figure, self.app.package))
             self.panels.kb.info.content = f"**Manikin**: {plain(what)}\n\n{plain(note)}{self.body_text}"
             self.showing = f"body {skeleton.subject.name}: {what}"
@@ -428,10 +465,19 @@ class Session:
             return s.stature_m, s.mass_kg, s.sex
         return self.panels.kb.body()
 
+    def whose_body(self) -> str:
+        """Where ``body()`` comes from, in words (the Vibration panel names it)."""
+        if self.figure() is None:
+            return "the Knowledge-base sliders"
+        if self.body_view == KB_VIEW:
+            return "the Knowledge-base view's body"
+        return f"the subject of trial {self.trial.name}" if self.trial is not None else "the trial's subject"
+
     def show_vibration(self) -> None:
         v = self.panels.vibration
         try:
-            self.vibration = self.app.vibration_response(*self.body(), float(v.freq.value), float(v.amplitude.value))
+            self.vibration = self.app.vibration_response(*self.body(), float(v.freq.value), float(v.amplitude.value),
+                                                         whose=self.whose_body())
         except PostureError as exc:
             self.vibration = None
             v.info.content = f"⚠ {plain(exc)}"
@@ -462,14 +508,32 @@ class Session:
 
     # -- export --------------------------------------------------------------------------------
     def _export(self, kind: str) -> None:
-        info = self.panels.export.info
+        """An export sent to the browser as a download; an MP4 says how far its recording is, frame by frame (a
+        walkthrough: 45 s of software WebGL with nothing shown, the panel still reading the last export's line)."""
+        e = self.panels.export
+        buttons = (e.png, e.glb, e.mp4)
+        counted = [0]
+
+        def progress(done: int, total: int) -> None:
+            counted[0] = total
+            e.info.content = (f"Recording the MP4: frame {done + 1} / {total} …" if done < total else
+                              f"Recorded {total} frames; encoding the MP4 …")
+
+        for button in buttons:  # one export at a time
+            button.disabled = True
+        if kind == "mp4":
+            e.info.content = "Recording the MP4 …"
         try:
-            name, data = export.for_session(self, kind)
+            name, data = export.for_session(self, kind, progress=progress if kind == "mp4" else None)
         except PostureError as exc:
-            info.content = f"⚠ {plain(exc)}"
+            e.info.content = f"⚠ {plain(exc)}"
             return
+        finally:
+            for button in buttons:
+                button.disabled = False
         self.client.send_file_download(name, data)
-        info.content = f"Sent {name} ({len(data) / 1e3:.0f} kB)."
+        frames = f"{counted[0]} frames, " if kind == "mp4" else ""
+        e.info.content = f"Sent {plain(name)} ({frames}{len(data) / 1e3:.0f} kB)."
 
     def close(self) -> None:
         self.closed = True

@@ -3,8 +3,10 @@
 The trial folders are found and read through ``posture.results`` (``find_results``,
 ``read_summary``, ``read_results``), tolerant on purpose: a half-written or failed trial still
 opens, showing the files that exist and saying which are missing or unreadable. The trials are
-listed best first: by quality status (``summary.json`` "status": ok, poor, failed; a summary
-without one counts as ok; no summary: unfinished), then by marker r.m.s. error.
+listed best first: by quality status (``summary.json`` "status": ok, predicted, poor, failed; a
+summary without one counts as ok; no summary: unfinished), the folders of a status before the
+batch rows of that status that wrote none (``batch_summary.csv``: failed before a results folder,
+listed with their reason and nothing to draw), then by marker r.m.s. error.
 """
 from __future__ import annotations
 
@@ -24,26 +26,28 @@ STATUS_ORDER = {"ok": 0, "predicted": 1, "poor": 2, "failed": 3, "unfinished": 4
 
 @dataclass(frozen=True)
 class TrialEntry:
-    """One trial of the list: its folder, quality status and why, and its fit error."""
+    """One trial of the list: its folder (None for a batch row that failed before writing one, named by
+    ``trial``), quality status and why, and its fit error."""
 
-    folder: Path
+    folder: Path | None
     status: str
     reasons: tuple[str, ...] = ()
     marker_rms_m: float | None = None
+    trial: str = ""
 
     @property
     def name(self) -> str:
-        return self.folder.name
+        return self.folder.name if self.folder is not None else self.trial
 
     @property
     def label(self) -> str:
-        """What the trial picker shows: ``S05 · ok · 1.6 mm``."""
+        """What the trial picker shows: ``S05 · ok · 1.6 mm``; ``GONE · failed · no folder``."""
         rms = f" · {1e3 * self.marker_rms_m:.1f} mm" if self.marker_rms_m is not None else ""
-        return f"{self.name} · {self.status}{rms}"
+        return f"{self.name} · {self.status}{rms}" + (" · no folder" if self.folder is None else "")
 
     def sort_key(self) -> tuple:
         rms = self.marker_rms_m if self.marker_rms_m is not None else math.inf
-        return STATUS_ORDER.get(self.status, len(STATUS_ORDER)), rms, self.name
+        return STATUS_ORDER.get(self.status, len(STATUS_ORDER)), self.folder is None, rms, self.name
 
 
 def trial_entry(folder: Path) -> TrialEntry:
@@ -59,9 +63,11 @@ def trial_entry(folder: Path) -> TrialEntry:
                       float(rms) if ok_rms else None)
 
 
-def rank_trials(folders: list[Path]) -> list[TrialEntry]:
-    """The trials best first (module docstring)."""
-    return sorted((trial_entry(f) for f in folders), key=TrialEntry.sort_key)
+def rank_trials(folders: list[Path], not_run: list[tuple[str, str]] = ()) -> list[TrialEntry]:
+    """The trials best first (module docstring): the folders, and the batch rows ``(trial, reason)`` that
+    failed before writing one (``failed_before_folder``)."""
+    rows = [TrialEntry(None, "failed", (why,), trial=trial) for trial, why in not_run]
+    return sorted([trial_entry(f) for f in folders] + rows, key=TrialEntry.sort_key)
 
 
 @dataclass(eq=False)
@@ -74,29 +80,30 @@ class Source:
     #: why the knowledge base could not be opened, if one was asked for
     kb_problem: str | None = None
     kb_path: Path | None = None
-    #: batch_summary.csv rows that failed before writing a results folder: (trial, reasons)
+    #: batch_summary.csv rows that failed before writing a results folder: (trial, reasons); also in ``entries``
     not_run: list[tuple[str, str]] = field(default_factory=list)
 
     @property
     def trials(self) -> list[Path]:
         """The trial folders, best first."""
-        return [e.folder for e in self.entries]
+        return [e.folder for e in self.entries if e.folder is not None]
 
-    def describe(self) -> str:
+    def describe(self, *, folder_name_only: bool = False) -> str:
+        """What the viewer shows, in a line: the results folder (its name only with ``folder_name_only``, for the
+        panel's header, which a long path overflowed) and its trials; the batch rows that wrote no folder are
+        counted, not explained (the trial list names them and gives their reasons)."""
         if self.path is None and self.kb_path is None:
             return "No results folder or knowledge base given."
         parts = []
+        where = self.path.name if folder_name_only and self.path is not None else self.path
         if self.path is not None and self.kb_path != self.path:
-            if self.entries:
-                parts.append(f"{self.path}: {len(self.entries)} trial(s).")
+            if self.trials:
+                parts.append(f"{where}: {len(self.trials)} trial(s).")
             else:
-                parts.append(f"{self.path}: no trial folders yet (none holds {', '.join(list(FILES)[:3])}, ...). "
+                parts.append(f"{where}: no trial folders yet (none holds {', '.join(list(FILES)[:3])}, ...). "
                              "Run 'posture process' or 'posture batch' into it.")
         if self.not_run:
-            named = "; ".join(f"{trial} ({why.rstrip('.')})" for trial, why in self.not_run[:3])
-            more = f"; and {len(self.not_run) - 3} more" if len(self.not_run) > 3 else ""
-            parts.append(f"{len(self.not_run)} row(s) of batch_summary.csv failed before writing a folder: "
-                         f"{named}{more}.")
+            parts.append(f"{len(self.not_run)} batch row(s) failed before writing a folder (listed as failed).")
         if self.kb is not None:
             parts.append(f"Knowledge base {self.kb_path.name}.")
         elif self.kb_problem:
@@ -119,7 +126,7 @@ def open_kb(path: Path) -> Any:
 
 def failed_before_folder(path: Path) -> list[tuple[str, str]]:
     """The rows of ``path/batch_summary.csv`` whose trial failed without a results folder (a capture
-    not found, a bad row): the trial list cannot show them, so the viewer names them. An unreadable
+    not found, a bad row): the trial list shows them as failed, with their reason. An unreadable
     summary gives none (the folders are still shown)."""
     try:
         with open(path / BATCH_SUMMARY, newline="", encoding="utf-8") as fh:
@@ -159,8 +166,8 @@ def open_source(path: str | Path | None, kb_path: str | Path | None = None) -> S
                               "folder first and the knowledge base with --kb.")
         return Source(path, kb=open_kb(path), kb_path=path)  # alone: a file that is no knowledge base is an error
     is_dir = path is not None and path.is_dir()
-    source = Source(path, entries=rank_trials(find_results(path)) if is_dir else [],
-                    not_run=failed_before_folder(path) if is_dir else [])
+    not_run = failed_before_folder(path) if is_dir else []
+    source = Source(path, entries=rank_trials(find_results(path), not_run) if is_dir else [], not_run=not_run)
     if kb_path is not None:
         source.kb_path = Path(kb_path)
         try:

@@ -6,6 +6,8 @@ import math
 import sys
 from pathlib import Path
 
+from ..moment_sense import l5s1_sense  # one home for the words of the sign (the viewer prints them too)
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--stature", type=float, required=True, metavar="M", help="stature, m (e.g. 1.75)")
@@ -19,11 +21,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("--out", type=Path, help="write the posture as a results folder (like posture process; "
                         "a folder holding another trial's results is refused)")
-
-
-def l5s1_sense(moment_nm: float) -> str:
-    """``extensor`` or ``flexor``: what the sign of ``torque_l5s1_nm`` means (docs/CONTRACTS.md)."""
-    return "extensor" if moment_nm < 0 else "flexor"
 
 
 def _l5s1_lines(signed_nm: float | None, l5s1: dict) -> list[str]:

@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .predict import l5s1_sense
+from ..moment_sense import l5s1_sense
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
