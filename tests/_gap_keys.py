@@ -11,4 +11,4 @@ MARKER_OFFSET = ["marker", "segment", "offset_m", "size_m", "purity", "chi2_gain
 RANKING = {"effect", "place", "heldout_error", "closure", "closure_ci", "explained_share", "explained_share_ci",
            "local_share", "salience", "criterion", "edf", "params"}
 VERDICT = {"effect", "place", "confidence", "closure", "explained_share", "explained_share_ci", "discrepancy_share",
-           "unexplained", "leader", "identifiable", "next_measurement", "reason"}
+           "unexplained", "leader", "identifiable", "next_measurement", "reason", "named_by", "trend_share"}

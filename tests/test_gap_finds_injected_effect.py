@@ -91,3 +91,30 @@ def test_a_backrest_the_refitted_base_absorbs_is_not_named():
     full = run_case("backrest", 0, outputs=("head_z", "torso_z", "lower_torso_z", "leg_l_z", "leg_r_z"), n_freq=12)
     assert full["snr"] >= SNR_MIN and full["detectable"] < SNR_MIN
     assert full["verdict_effect"] == "none" and full["explained_share"] == 0.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("family,seed", [("br1998", 11), ("ws1995", 12), ("fg1989", 11)])
+def test_softening_in_a_body_of_another_family_is_named_by_its_trend_across_magnitudes(family, seed):
+    """A softening body of another family (3 magnitudes, 3 % noise): the family's own mismatch with the
+    5-DOF base is shared by every magnitude and several times the softening's part (truth share 3-5 %),
+    so where the softening acts the free discrepancy explains far more than it (28 % on br1998 seed 11)
+    and rule 3b did not name it (stop 34). Beside a free discrepancy the same in every magnitude, the
+    softening still beats it on the held-out magnitudes, which a magnitude-free gap cannot: rule 3c names
+    it, partial, with its small share within 0.15 of the truth."""
+    case = run_case("softening", seed, family=family, n_boot=50)
+    assert case["detectable"] >= SNR_MIN
+    assert case["named"] and case["verdict_effect"] == "softening" and case["confidence"] == "partial"
+    assert case["explained_share"] < 0.25 and abs(case["explained_share"] - case["truth_share"]) <= SHARE_TOLERANCE
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("family,effect", [("br1998", None), ("ws1995", "backrest"), ("chain", None)])
+def test_the_trend_rule_names_nothing_that_does_not_change_with_the_magnitude(family, effect):
+    """Linear worlds of other families, with nothing or a magnitude-free effect injected: beside the
+    condition-free discrepancy the softening gains nothing on the held-out magnitudes (ran: -0.5 to +0.07
+    in mean z^2 over 24 such worlds), so rule 3c names no softening."""
+    from posture.gap.engine import diagnose  # noqa: F401  (the verdict's keys below are the engine's)
+
+    case = run_case(effect, 11, family=family, n_boot=50)
+    assert case["verdict_effect"] != "softening"

@@ -32,7 +32,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from threadpoolctl import threadpool_limits
 
-from .problem import BASE, DISCREPANCY, Candidate, Diagnosis, HeldOut, Problem, localise
+from .problem import BASE, CONDITION_FREE, DISCREPANCY, Candidate, Diagnosis, HeldOut, Problem, localise
 from .verdict import judge
 
 __all__ = ["BASE", "DISCREPANCY", "Candidate", "Problem", "Diagnosis", "diagnose", "discrepancy_scale", "N_BOOT"]
@@ -94,11 +94,12 @@ def _fit(cand: Candidate, sigma: np.ndarray, train: np.ndarray, base_x: np.ndarr
     return _least_squares(cand, lambda r: r[:, train] / sigma[train], starts)
 
 
-def discrepancy_scale(problem: Problem, residual: np.ndarray) -> float:
+def discrepancy_scale(problem: Problem, residual: np.ndarray, basis: np.ndarray | None = None) -> float:
     """Prior sd of the discrepancy weights that predicts ``residual`` best by generalised
     cross-validation (ridge regression of the residual on the basis, whitened), at most the
-    domain's ``discrepancy_scale``: the free term is as flexible as the data say, no more."""
-    B = problem.discrepancy_basis / problem.sigma[:, None]
+    domain's ``discrepancy_scale``: the free term is as flexible as the data say, no more.
+    ``basis``: another basis than the problem's discrepancy basis (its condition-free columns)."""
+    B = (problem.discrepancy_basis if basis is None else basis) / problem.sigma[:, None]
     y = -residual / problem.sigma
     u, sv, _ = np.linalg.svd(B, full_matrices=False)
     uy = u.T @ y
@@ -114,11 +115,12 @@ def discrepancy_scale(problem: Problem, residual: np.ndarray) -> float:
     return best
 
 
-def _fit_discrepancy(problem: Problem, train: np.ndarray, base_x: np.ndarray, scale: float) -> np.ndarray:
-    """Base parameters and discrepancy weights (prior sd ``scale``) fitted together (variable
-    projection): (P_base + B,)."""
+def _fit_discrepancy(problem: Problem, train: np.ndarray, start: np.ndarray, scale: float, cand: Candidate,
+                     basis: np.ndarray) -> np.ndarray:
+    """A candidate's parameters (the base's, or an effect's) and the weights of a discrepancy ``basis``
+    (prior sd ``scale``) fitted together (variable projection), from ``start``: (P + B,)."""
     sigma = problem.sigma
-    b = problem.discrepancy_basis[train] / sigma[train, None]
+    b = basis[train] / sigma[train, None]
     lam = 1.0 / scale ** 2
     proj = np.linalg.solve(b.T @ b + lam * np.eye(b.shape[1]), b.T)  # (K, n_train)
 
@@ -127,21 +129,22 @@ def _fit_discrepancy(problem: Problem, train: np.ndarray, base_x: np.ndarray, sc
 
     def objective(r: np.ndarray) -> np.ndarray:
         w = weights(r)
-        res = (r + w @ problem.discrepancy_basis.T)[:, train] / sigma[train]
+        res = (r + w @ basis.T)[:, train] / sigma[train]
         return np.concatenate([res, w / scale], axis=1)
 
-    x = _least_squares(problem.base, objective, [base_x])
-    return np.concatenate([x, weights(problem.base.residual(x)[None])[0]])
+    x = _least_squares(cand, objective, [start])
+    return np.concatenate([x, weights(cand.residual(x)[None])[0]])
 
 
 @dataclass(frozen=True)
 class _Model:
-    """How to evaluate and linearise one model (a candidate, or the base plus the discrepancy)."""
+    """How to evaluate and linearise one model (a candidate, or a candidate plus a discrepancy)."""
 
     name: str
     cand: Candidate
-    basis: np.ndarray | None = None  # the discrepancy's basis (N, K), its weights after the base's parameters
+    basis: np.ndarray | None = None  # the discrepancy's basis (N, K), its weights after the candidate's parameters
     scale: float = 1.0
+    start: str = BASE  # the model whose fit on the same rows starts this one's
 
     def residual(self, x: np.ndarray) -> np.ndarray:
         if self.basis is None:
@@ -161,10 +164,29 @@ class _Model:
             return own
         return np.concatenate([own, np.full(self.basis.shape[1], 1.0 / self.scale ** 2)])
 
-    def fit(self, problem: Problem, train: np.ndarray, base_x: np.ndarray | None) -> np.ndarray:
+    def fit(self, problem: Problem, train: np.ndarray, fitted: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Fit on the ``train`` rows; ``fitted``: the models already fitted on them (the base first)."""
         if self.basis is not None:
-            return _fit_discrepancy(problem, train, base_x, self.scale)
-        return _fit(self.cand, problem.sigma, train, base_x)
+            return _fit_discrepancy(problem, train, fitted[self.start], self.scale, self.cand, self.basis)
+        return _fit(self.cand, problem.sigma, train, fitted.get(BASE))
+
+
+def _trend_models(problem: Problem, base_residual: np.ndarray) -> list[_Model]:
+    """For the effects that vary with the condition: the condition-free discrepancy beside the base
+    (``CONDITION_FREE``) and beside each such effect, which a trend across the conditions tells apart
+    (the condition-free term can follow any gap the conditions share, none that changes between them)."""
+    varying = [c for c in problem.candidates if c.varies_with_condition]
+    free = problem.condition_free_basis
+    if not varying or free is None or free.shape[1] == 0:
+        return []
+    scale = discrepancy_scale(problem, base_residual, free)
+    return [_Model(CONDITION_FREE, problem.base, free, scale)] + [
+        _Model(trend_name(c.name), c, free, scale, start=c.name) for c in varying]
+
+
+def trend_name(effect: str) -> str:
+    """The model of ``effect`` beside the condition-free discrepancy."""
+    return f"{effect}+{CONDITION_FREE}"
 
 
 def _effective_dof(J: np.ndarray, sigma: np.ndarray, precision: np.ndarray) -> tuple[float, np.ndarray]:
@@ -233,11 +255,14 @@ def diagnose(problem: Problem, *, n_boot: int = N_BOOT, seed: int = 0) -> Diagno
 
     # full-data fits: parameters, effective degrees of freedom, criterion, footprints
     everything = np.ones(n, bool)
-    fits: dict[str, np.ndarray] = {BASE: models[0].fit(problem, everything, None)}
+    fits: dict[str, np.ndarray] = {BASE: models[0].fit(problem, everything, {})}
     scale = discrepancy_scale(problem, problem.base.residual(fits[BASE]))
     models.append(_Model(DISCREPANCY, problem.base, problem.discrepancy_basis, scale))
+    trend = _trend_models(problem, problem.base.residual(fits[BASE]))
+    models += trend
+    ranked = {m.name for m in models} - {m.name for m in trend}
     for m in models[1:]:
-        fits[m.name] = m.fit(problem, everything, fits[BASE])
+        fits[m.name] = m.fit(problem, everything, fits)
     full = {m.name: m.residual(fits[m.name]) for m in models}
     edf, crit, loo = {}, {}, {}
     for m in models:
@@ -259,33 +284,37 @@ def diagnose(problem: Problem, *, n_boot: int = N_BOOT, seed: int = 0) -> Diagno
     for (_, test), span in zip(folds, spans):
         xs: dict[str, np.ndarray] = {}
         for m in models:
-            xs[m.name] = m.fit(problem, ~test, xs.get(BASE))
+            xs[m.name] = m.fit(problem, ~test, xs)
             held[m.name][span] = m.residual(xs[m.name])[test]
         fold_x.append(xs)
 
     # the bootstrap: residuals of the best held-out model resampled, every fold refitted by one
     # Gauss-Newton step from its fit (exact for linear models)
-    best = min(held, key=lambda k: float(np.mean(held[k] ** 2)))
+    best = min(ranked, key=lambda k: float(np.mean(held[k] ** 2)))
     delta = _perturbations(problem, full[best], edf[best], n_boot, np.random.default_rng(seed))
-    sse_boot = {m.name: np.zeros(n_boot) for m in models}
+    sse_folds = {m.name: np.zeros((len(folds), n_boot)) for m in models}
     pred_var = {m.name: np.empty(len(rows)) for m in models}
-    for (_, test), span, xs in zip(folds, spans, fold_x):
+    for i, ((_, test), span, xs) in enumerate(zip(folds, spans, fold_x)):
         train = ~test
         for m in models:
             J = m.jacobian(xs[m.name])
             _, H = _effective_dof(J[train], sigma[train], m.precision())
             g = (J[train] / sigma[train, None] ** 2).T @ delta[train]  # (P, n_boot)
             r_star = held[m.name][span, None] - delta[test] + J[test] @ np.linalg.solve(H, g)
-            sse_boot[m.name] += np.sum(r_star ** 2, axis=0)
+            sse_folds[m.name][i] = np.sum(r_star ** 2, axis=0)
             pred_var[m.name][span] = np.einsum("ij,ji->i", J[test], np.linalg.solve(H, J[test].T))
-    ho = HeldOut(tuple(name for name, _ in folds), rows, held, sse_boot, pred_var, loo, effects, footprint)
+    sse_boot = {k: v.sum(axis=0) for k, v in sse_folds.items()}
+    fold_of = np.concatenate([np.full(int(test.sum()), i) for i, (_, test) in enumerate(folds)])
+    ho = HeldOut(tuple(name for name, _ in folds), rows, held, sse_boot, pred_var, loo, effects, footprint,
+                 {m.start: m.name for m in trend if m.name != CONDITION_FREE}, fold_of, sse_folds)
 
     names = {m.name: (m.cand.param_names + ("discrepancy_rms",) if m.basis is not None else m.cand.param_names)
              for m in models}
     values = dict(fits)
-    nb = len(problem.base.x0)
-    values[DISCREPANCY] = np.append(fits[DISCREPANCY][:nb],
-                                    np.sqrt(np.mean((problem.discrepancy_basis @ fits[DISCREPANCY][nb:]) ** 2)))
+    for m in models:
+        if m.basis is not None:
+            nb = len(m.cand.x0)
+            values[m.name] = np.append(fits[m.name][:nb], np.sqrt(np.mean((m.basis @ fits[m.name][nb:]) ** 2)))
     params = {k: {p: float(v) for p, v in zip(names[k], values[k])} for k in names}
     places = {c.name: c.place for c in problem.candidates}
     ranking, gap, verdict = judge(problem, ho, params, crit, edf, places, fits, full)

@@ -14,6 +14,8 @@ from skeletons.errors import GapError
 
 BASE = "base_refit"
 DISCREPANCY = "discrepancy"
+#: the free discrepancy with only its columns that are the same in every condition
+CONDITION_FREE = "discrepancy_condition_free"
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,6 +44,11 @@ class Candidate:
         degree of freedom in the criterion.
     place : str
         Where the effect sits when the domain searched several places (a marker, a joint).
+    varies_with_condition : bool
+        The effect changes the model from one measured condition to another (``softening``: stiffness
+        falls with the excitation magnitude): it is also judged beside a free discrepancy that does not
+        (``Problem.condition_free_basis``), which can follow any gap shared by the conditions but no trend
+        across them.
     """
 
     name: str
@@ -55,6 +62,7 @@ class Candidate:
     residuals: Callable[[np.ndarray], np.ndarray] | None = None
     prior_sd: np.ndarray | None = None
     place: str = ""
+    varies_with_condition: bool = False
 
     def batch(self, xs: np.ndarray) -> np.ndarray:
         """Residuals of several parameter vectors, (B, N)."""
@@ -97,6 +105,11 @@ class Problem:
     folds: tuple[tuple[str, np.ndarray], ...] = ()
     boot_block: np.ndarray | None = None
     noise_known: bool = True  # sigma is the measurement's noise (repeats); False: a lower bound only
+    #: (N, B') the columns of the discrepancy basis that are the same in every condition (None: the
+    #: discrepancy has no part that changes with the condition); see ``Candidate.varies_with_condition``
+    condition_free_basis: np.ndarray | None = None
+    #: the folds (of ``folds``) that hold out whole conditions: where a trend across conditions is judged
+    condition_folds: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         n = len(self.sigma)
@@ -186,6 +199,10 @@ class HeldOut:
     a model, the free discrepancy above all, can explain of each measured value), and
     ``footprint`` (N, E) where each effect acts (columns in ``effects`` order). ``pred_var[name]``
     (H,) is the variance of each held-out prediction from its fold's training rows (linearised).
+    ``trend`` names, for each effect that varies with the condition, the model of that effect beside
+    the condition-free discrepancy (``CONDITION_FREE``, itself among the models); these models are
+    judged for the trend rule only, not ranked. ``fold`` (H,) is the fold (index into ``folds``) of
+    each held-out pair and ``sse_boot_folds[name]`` (n_folds, n_boot) the bootstrap sums per fold.
     """
 
     folds: tuple[str, ...]
@@ -196,6 +213,9 @@ class HeldOut:
     loo: dict[str, np.ndarray]
     effects: tuple[str, ...]
     footprint: np.ndarray
+    trend: dict[str, str] = field(default_factory=dict)
+    fold: np.ndarray | None = None
+    sse_boot_folds: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def localise(residual: np.ndarray, problem: Problem) -> list[dict[str, Any]]:

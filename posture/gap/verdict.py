@@ -22,6 +22,14 @@ An effect is named when
 3b. it explains the gap where it acts: ``local_share >= LOCAL_SHARE_MIN``, or its held-out error
    there is within the noise of the discrepancy's (mean z^2 within ``MARGIN_Z2``). An effect that
    removes part of a gap of another kind (a cushion absorbing a misspecified body) fails here;
+3c. or, for an effect that varies with the condition (``softening``, with several excitation
+   magnitudes), the trend rule (``_trend``): beside a free discrepancy that is the same in every
+   condition, the effect still lowers the held-out mean squared z-score by ``MARGIN_Z2`` (chi-square by
+   ``MIN_CHI2_GAIN``, in ``BEATS_BASE`` of the replicas), and explains ``TREND_SHARE_MIN`` of what the
+   free discrepancy's condition terms add to it. A gap the conditions share (another body family, a
+   missing mass) is the condition-free term's to follow, whatever its size, so a change across the
+   conditions is judged on its own: a magnitude-free gap cannot mimic it, and in a linear world the
+   effect gains nothing there;
 4. no other effect passing 1-3 fits the held-out data as well (``TIE_Z2``, or it wins in
    ``TIE_FRACTION`` of the replicas); otherwise the measurement that separates them is named.
 5. noise unknown (a real capture): when no effect passes 3b, or the best effect passing 1-3 is
@@ -43,7 +51,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .problem import BASE, DISCREPANCY, Fitted, HeldOut, Problem, localise, next_measurement
+from .problem import BASE, CONDITION_FREE, DISCREPANCY, Fitted, HeldOut, Problem, localise, next_measurement
 
 #: a candidate must lower the held-out mean squared z-score by this much (noise variance = 1)
 MARGIN_Z2 = 0.15
@@ -69,6 +77,10 @@ UNEXPLAINED_PLACES = 5
 MIN_UNEXPLAINED_LISTED = 0.05
 #: a 95 % interval of the explained share this wide is said to be poorly determined
 WIDE_SHARE_INTERVAL = 0.5
+#: the share of what the discrepancy's condition terms explain that an effect varying with the condition
+#: must explain beside the condition-free discrepancy (rule 3c): more than it leaves. A project choice,
+#: made after seeing ws1995's softening worlds explain 58-63 % (seeds 11, 12; br1998 83 %, fg1989 100 %)
+TREND_SHARE_MIN = 0.5
 
 
 def excess(e2: np.ndarray | float, floor2: float) -> np.ndarray:
@@ -128,6 +140,7 @@ def judge(problem: Problem, ho: HeldOut, params: Mapping[str, dict[str, float]],
           full: Mapping[str, np.ndarray]) -> tuple[list[Fitted], dict[str, Any], dict[str, Any]]:
     """Ranking (best held-out error first), the gap summary and the verdict of a diagnosis."""
     sig = problem.sigma[ho.rows]
+    ranked = [k for k in ho.residual if k not in ho.trend.values() and k != CONDITION_FREE]  # rule 3c's models are not
     h = len(ho.rows)
     e2 = {k: float(np.mean(r ** 2)) for k, r in ho.residual.items()}
     z2 = {k: float(np.mean((r / sig) ** 2)) for k, r in ho.residual.items()}
@@ -136,16 +149,17 @@ def judge(problem: Problem, ho: HeldOut, params: Mapping[str, dict[str, float]],
     # row from the training rows, which a correct model also pays (the best model's, linearised)
     floor2 = float(np.mean(sig ** 2))
     if problem.noise_known:
-        floor2 += float(np.mean(ho.pred_var[min(e2, key=e2.get)]))
+        floor2 += float(np.mean(ho.pred_var[min(ranked, key=e2.get)]))
     ex = {k: float(excess(v, floor2)) for k, v in e2.items()}
     ex_boot = {k: excess(v, floor2) for k, v in e2_boot.items()}
     local = {e: _explains(problem, ho, ho.footprint[:, j], e) for j, e in enumerate(ho.effects)}
+    trend = {e: _trend(problem, ho, ranked, name) for e, name in ho.trend.items()}
     salience = {e: _salience(full, ho.footprint[:, j], e) for j, e in enumerate(ho.effects)}
     everywhere = np.ones(len(problem.sigma))
     overall = {e: _explains(problem, ho, everywhere, e) for e in ho.effects}
 
     ranking = []
-    for k in ho.residual:
+    for k in ranked:
         cl_boot = 1.0 - np.sqrt(e2_boot[k] / e2_boot[BASE])
         sh_boot = _share(ex_boot[BASE], ex_boot[k])
         closure = float(1.0 - np.sqrt(e2[k] / e2[BASE])) if e2[BASE] > 0 else 0.0
@@ -157,7 +171,8 @@ def judge(problem: Problem, ho: HeldOut, params: Mapping[str, dict[str, float]],
             explained_share=share, explained_share_ci=_ci(sh_boot, share),
             local_share=local[k][1] if k in local else None, edf=float(edf[k]),
             salience=salience.get(k),
-            beats_base=float(np.mean(e2_boot[k] < e2_boot[BASE])) if k != BASE else 0.0,
+            beats_base=(_centred_wins(e2[k] - e2[BASE], e2_boot[k] - e2_boot[BASE]) if k in ho.trend
+                        else float(np.mean(e2_boot[k] < e2_boot[BASE])) if k != BASE else 0.0),
         ))
     ranking.sort(key=lambda f: f.heldout_error)
     interp = _interpolation(problem, ho, everywhere, (BASE, DISCREPANCY))
@@ -171,8 +186,44 @@ def judge(problem: Problem, ho: HeldOut, params: Mapping[str, dict[str, float]],
            "heldout_floor": float(np.sqrt(floor2)),
            "closable": ex[BASE],
            "held_out": list(ho.folds)}
-    verdict = _verdict(problem, ranking, fits, full, z2, e2_boot, local, overall, disc_share, h, salience)
+    verdict = _verdict(problem, ranking, fits, full, z2, e2_boot, local, overall, disc_share, h, salience, trend)
     return ranking, gap, verdict
+
+
+def _centred_wins(observed: float, replicas: np.ndarray) -> float:
+    """Share of the bootstrap replicas of a difference of held-out errors (model minus reference) below 0,
+    their spread placed about the observed difference (as ``_ci`` places it). Used for the effects that
+    vary with the condition: the replicas are drawn about the best ranked model's fit, which may have no
+    trend across the conditions (fg1989 seed 11: a cushion fitted onto its bound), and there such an
+    effect could never beat anything."""
+    return float(np.mean(observed + replicas - np.median(replicas) < 0.0))
+
+
+def _trend(problem: Problem, ho: HeldOut, ranked: list[str], name: str) -> tuple[bool, float]:
+    """Rule 3c for the model ``name`` (an effect beside the condition-free discrepancy), judged on the
+    folds that hold out whole conditions (``Problem.condition_folds``; the edge bands test extrapolation
+    in frequency, where neither free term can say anything): whether it beats the condition-free
+    discrepancy alone there (as rule 2 asks an effect to beat the base) and explains ``TREND_SHARE_MIN``
+    of what the full discrepancy's condition terms add to it; and that share."""
+    folds = [i for i, f in enumerate(ho.folds) if f in problem.condition_folds]
+    if not folds or ho.fold is None:
+        return False, 0.0
+    rows = np.isin(ho.fold, folds)
+    sig = problem.sigma[ho.rows][rows]
+    h = int(rows.sum())
+    models = (CONDITION_FREE, name, DISCREPANCY)
+    z2 = {k: float(np.mean((ho.residual[k][rows] / sig) ** 2)) for k in models}
+    e2 = {k: float(np.mean(ho.residual[k][rows] ** 2)) for k in ranked}
+    floor2 = float(np.mean(sig ** 2))
+    if problem.noise_known:
+        floor2 += float(np.mean(ho.pred_var[min(e2, key=e2.get)][rows]))
+    ex = {k: float(excess(np.mean(ho.residual[k][rows] ** 2), floor2)) for k in models}
+    diff = ho.sse_boot_folds[name][folds].sum(axis=0) - ho.sse_boot_folds[CONDITION_FREE][folds].sum(axis=0)
+    observed = float(np.sum(ho.residual[name][rows] ** 2) - np.sum(ho.residual[CONDITION_FREE][rows] ** 2))
+    gain = z2[CONDITION_FREE] - z2[name]
+    beats = _centred_wins(observed, diff)
+    share = float(local_share(ex[CONDITION_FREE], ex[name], ex[DISCREPANCY]))
+    return (gain > MARGIN_Z2 and gain * h > MIN_CHI2_GAIN and beats >= BEATS_BASE and share >= TREND_SHARE_MIN), share
 
 
 def _salience(full: Mapping[str, np.ndarray], w: np.ndarray, effect: str) -> float:
@@ -186,7 +237,7 @@ def _salience(full: Mapping[str, np.ndarray], w: np.ndarray, effect: str) -> flo
 
 
 def _verdict(problem: Problem, ranking: list[Fitted], fits, full, z2, e2_boot, local, overall, disc_share: float,
-             h: int, salience: Mapping[str, float]) -> dict[str, Any]:
+             h: int, salience: Mapping[str, float], trend: Mapping[str, tuple[bool, float]]) -> dict[str, Any]:
     by = {f.effect: f for f in ranking}
     named = [f for f in ranking if f.effect not in (BASE, DISCREPANCY)]
     base = by[BASE]
@@ -199,7 +250,8 @@ def _verdict(problem: Problem, ranking: list[Fitted], fits, full, z2, e2_boot, l
 
     bounded = {f.effect: _at_bound(problem, f) for f in named}
     strong = [f for f in named if beats(f) and not bounded[f.effect]]
-    eligible = [f for f in strong if local[f.effect][0]]
+    by_trend = {f.effect for f in strong if not local[f.effect][0] and trend.get(f.effect, (False, 0.0))[0]}
+    eligible = [f for f in strong if local[f.effect][0] or f.effect in by_trend]
     pure = eligible[0] if eligible and _outranked(strong[0], eligible[0], z2, e2_boot) else None
     low = not problem.noise_known and bool(strong) and (not eligible or pure is not None)
     if low:
@@ -213,6 +265,7 @@ def _verdict(problem: Problem, ranking: list[Fitted], fits, full, z2, e2_boot, l
         "unexplained": {"share": 1.0, "where": _where(full[BASE], problem)},
         "leader": None if leader is None else {**_leader(leader, overall, local), "salience": salience[leader.effect]},
         "identifiable": True, "next_measurement": None, "reason": "",
+        "named_by": None, "trend_share": None,
     }
     if not named:
         out["reason"] = "no candidate effect to judge"
@@ -236,14 +289,21 @@ def _verdict(problem: Problem, ranking: list[Fitted], fits, full, z2, e2_boot, l
                       "; no modelled measurement separates them"))
         return out
     share = float(np.clip(top.explained_share, 0.0, 1.0))
+    named_by = "best_fit" if low else "trend" if top.effect in by_trend else "where_it_acts"
+    trend_words = ""
+    if named_by == "trend":
+        trend_words = (f"; beside a free discrepancy the same in every condition, what changes from one condition to "
+                       f"another it explains: {100 * trend[top.effect][1]:.0f} % of what the discrepancy's condition "
+                       "terms explain")
     out.update(effect=top.effect, place=top.place or None,
                confidence="low" if low else "complete" if overall[top.effect][0] else "partial",
                closure=top.closure, explained_share=share,
                explained_share_ci=[float(np.clip(v, 0.0, 1.0)) for v in top.explained_share_ci],
                unexplained={"share": 1.0 - share, "where": _where(full[top.effect], problem)},
+               named_by=named_by, trend_share=trend[top.effect][1] if top.effect in trend else None,
                reason=(f"{top.effect}{' at ' + top.place if top.place else ''} explains {100 * share:.0f} % of "
                        f"the closable gap on held-out data; where it acts, {100 * local[top.effect][1]:.0f} % of "
-                       "what the free discrepancy explains there"
+                       "what the free discrepancy explains there" + trend_words
                        + (_low_reason(pure) if low else "")))
     return out
 
@@ -342,6 +402,12 @@ def sentences(verdict: Mapping[str, Any], closable: float | None = None) -> list
                  f"{100 * v['explained_share']:.0f} % of the closable gap on held-out data (95 % interval "
                  f"{100 * ci[0]:.0f}-{100 * ci[1]:.0f} %{vague}), as much as the free discrepancy explains on the same "
                  "held-out data, within the noise.")
+    elif v["effect"] and v["confidence"] == "partial" and v.get("named_by") == "trend":
+        first = (f"{v['effect']}{at} explains {100 * v['explained_share']:.0f} % of the closable gap on held-out data "
+                 f"(95 % interval {100 * ci[0]:.0f}-{100 * ci[1]:.0f} %{vague}); it explains how the gap changes from one "
+                 f"condition to another ({100 * (v.get('trend_share') or 0.0):.0f} % of what the free discrepancy's "
+                 "condition terms explain, beside a free term the same in every condition), the rest of the gap is "
+                 "the same in every condition and of another kind.")
     elif v["effect"] and v["confidence"] == "partial":
         first = (f"{v['effect']}{at} explains {100 * v['explained_share']:.0f} % of the closable gap on held-out data "
                  f"(95 % interval {100 * ci[0]:.0f}-{100 * ci[1]:.0f} %{vague}); where it acts it explains what the free "

@@ -50,6 +50,8 @@ ELEMENT_PARAMS = {e: (k, "c" + k[1:]) for k, e in ELEMENT_OF_STIFFNESS.items()}
 #: stature_m, mass_kg, sex when the measurement does not say
 DEFAULT_BODY = (DEFAULT_SUBJECT.stature_m, DEFAULT_SUBJECT.mass_kg, DEFAULT_SUBJECT.sex)
 SOFTENING_LINKS = ("spine", "hip", "seat")
+#: the effects whose model changes with the excitation magnitude (judged also by rule 3c of the verdict)
+VARIES_WITH_MAGNITUDE = ("softening",)
 REFIT_FACTOR = 4.0  # the refit may scale each k and c by 1/4 ... 4
 REFIT_PRIOR_SD = 0.5  # prior sd of the refit's log multipliers (a body differs from the default by ~x1.6)
 HEAD_GYRATION_M = 0.08  # head radius of gyration about the neck pivot (pitch candidate)
@@ -524,6 +526,9 @@ def vibration_case(table: pd.DataFrame, *, effects: tuple[str, ...] | None = Non
     sigma_all = np.concatenate([sigma, rows["phase_sd"].to_numpy()[phase_rows] if has_phase else []])
 
     basis = _discrepancy_basis(rows, freq, oi, phase_rows, np.log(ratio)[ci])
+    # the same bumps without the magnitude terms: a gap every magnitude shares (rule 3c, posture.gap.verdict)
+    condition_free = (_discrepancy_basis(rows, freq, oi, phase_rows, np.zeros(len(rows)))
+                      if np.ptp(np.log(ratio)) > 0 else None)
 
     case_box: dict[str, VibrationCase] = {}
 
@@ -556,7 +561,8 @@ def vibration_case(table: pd.DataFrame, *, effects: tuple[str, ...] | None = Non
         cands.append(Candidate(e, BASE_PARAMS + names, np.concatenate([base.x0, x0]),
                                np.concatenate([base.lower, lo]), np.concatenate([base.upper, hi]),
                                _single(residuals_for(e)), predict_for(e), tuple(np.array(s, float) for s in starts),
-                               residuals=residuals_for(e), prior_sd=np.r_[prior, np.full(len(x0), np.inf)]))
+                               residuals=residuals_for(e), prior_sd=np.r_[prior, np.full(len(x0), np.inf)],
+                               varies_with_condition=e in VARIES_WITH_MAGNITUDE))
     part = np.concatenate([part_rows, part_rows[phase_rows]])
     place = np.concatenate([place_rows, place_rows[phase_rows]])
     folds = tuple((name, np.concatenate([test, test[phase_rows]])) for name, test in folds)
@@ -565,7 +571,8 @@ def vibration_case(table: pd.DataFrame, *, effects: tuple[str, ...] | None = Non
         sigma=sigma_all, part=part, place=place, places=tuple(places), base=base, candidates=tuple(cands),
         discrepancy_basis=basis, discrepancy_scale=DISCREPANCY_SCALE,
         unmeasured_sigma=float(np.sqrt(np.mean(sigma ** 2))) if unmeasured else 0.0,
-        labels={"measured": measured, "unmeasured": unmeasured}, folds=folds,
+        labels={"measured": measured, "unmeasured": unmeasured}, folds=folds, condition_free_basis=condition_free,
+        condition_folds=tuple(f"condition {c}" for c in conditions) if condition_free is not None else (),
     )
     base_lumped = base_model(stature_m, mass_kg, sex)
     models = {BASE: base_lumped} | {e: AUGMENTATIONS[e][0](base_lumped) for e in effects}
