@@ -2,11 +2,12 @@
 
 - ``kb.open(path)`` -> ``KnowledgeBase``; ``.query(stature_m=, mass_kg=, sex=)`` -> ``KnowledgeBasePrediction``
   (vectorised: one call for a population).
-- ``kb.build(results_dirs, out)`` -> ``BuildReport``: results folders into SQLite (``kb.schema``), one
-  task, quality-gated; ``kb.build_per_task`` one knowledge base per task.
+- ``kb.build(results, out)`` -> ``BuildReport``: a results folder, or a list of them, into SQLite
+  (``kb.schema``), one task, quality-gated; ``kb.build_per_task`` one knowledge base per task.
 - ``kb.validate(kb)``: nested leave-one-subject-out error and 90 % interval coverage per quantity.
 - ``kb.accommodation(kb, bodies)``: expected share of a population inside each comfort range;
   ``kb.read_anthropometry(path)`` reads ANSUR II (the default) or a stature/mass table.
+- ``validate`` and ``accommodation`` take an opened ``KnowledgeBase`` or the path of its file.
 
 The names are imported on first use, so ``posture kb --help`` starts without the fitting code.
 """

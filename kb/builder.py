@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import shlex
 import sqlite3
@@ -166,10 +167,21 @@ class Collected:
     left_out: list[LeftOut]
 
 
-def find_trial_folders(paths: Iterable[str | Path]) -> list[Path]:
-    """Results folders under ``paths``, searched recursively (``posture.results.find_results``)."""
+def results_paths(results: str | os.PathLike | Iterable[str | os.PathLike]) -> list[Path]:
+    """``results`` as a list of paths: one path (str or PathLike) is a list of one (a walkthrough's
+    ``kb.build("results", out)`` iterated the characters of the str and searched ``/`` for results)."""
+    if isinstance(results, (str, os.PathLike)):
+        return [Path(results)]
+    if isinstance(results, bytes) or not isinstance(results, Iterable):
+        raise TypeError(f"results: expected a results folder (str or Path) or a list of them, got "
+                        f"{type(results).__name__}.")
+    return [Path(p) for p in results]
+
+
+def find_trial_folders(paths: str | os.PathLike | Iterable[str | os.PathLike]) -> list[Path]:
+    """Results folders under ``paths`` (one folder or several), searched recursively (``posture.results.find_results``)."""
     found: set[Path] = set()
-    for p in map(Path, paths):
+    for p in results_paths(paths):
         if not p.is_dir():
             raise KnowledgeBaseError(f"{p}: results folder not found. Pass folders written by "
                                      "'posture process' or 'posture batch --out'.")
@@ -334,7 +346,8 @@ def read_trial(folder: str | Path, *, package: Package | None = None) -> TrialRe
                        package_name=package_name)
 
 
-def collect(results: Iterable[str | Path], *, include_poor: bool = False, package: Package | None = None) -> Collected:
+def collect(results: str | os.PathLike | Iterable[str | os.PathLike], *, include_poor: bool = False,
+            package: Package | None = None) -> Collected:
     """Read every results folder under ``results`` and apply the quality gate (module docstring)."""
     folders = find_trial_folders(results)
     records, skipped, left_out = [], [], []
@@ -688,13 +701,13 @@ def store(collected: Collected, out: str | Path, *, task: str | None = None, pac
     return report
 
 
-def build(results: Iterable[str | Path], out: str | Path, *, task: str | None = None, include_poor: bool = False,
-          package: Package | None = None) -> BuildReport:
+def build(results: str | os.PathLike | Iterable[str | os.PathLike], out: str | Path, *, task: str | None = None,
+          include_poor: bool = False, package: Package | None = None) -> BuildReport:
     """Add the trials under ``results`` to the knowledge base ``out`` (created if absent) and refit.
 
     Parameters
     ----------
-    results : results folders (searched recursively)
+    results : a results folder or a list of them (searched recursively)
     out : the knowledge-base file
     task : keep the trials of this task: the one whose summary.json ``task`` equals it
         (case-insensitive), else the one containing it; needed when the trials have several
@@ -716,8 +729,8 @@ def task_path(out: Path, task: str) -> Path:
     return out.with_name(f"{out.stem}.{slug}{out.suffix or '.sqlite'}")
 
 
-def build_per_task(results: Iterable[str | Path], out: str | Path, *, include_poor: bool = False,
-                   package: Package | None = None) -> list[BuildReport]:
+def build_per_task(results: str | os.PathLike | Iterable[str | os.PathLike], out: str | Path, *,
+                   include_poor: bool = False, package: Package | None = None) -> list[BuildReport]:
     """One knowledge base per task found (``task_path``); a task whose build fails is reported, the others built."""
     out = Path(out)
     collected = collect(results, include_poor=include_poor, package=package)

@@ -113,18 +113,6 @@ def _print_population(table: "pd.DataFrame", counts: dict) -> None:
     print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
 
 
-def _read_truth(path: Path) -> "pd.DataFrame":
-    import pandas as pd
-
-    from skeletons.errors import KnowledgeBaseError
-
-    try:
-        return pd.read_csv(path)
-    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise KnowledgeBaseError(f"{path}: cannot read the truth table ({exc}). "
-                                 "Give a CSV with a name column and one column per quantity.") from None
-
-
 def _build(args: argparse.Namespace) -> int:
     import kb
     from kb.builder import build_per_task
@@ -166,8 +154,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             _print_population(table, counts)
     else:
-        truth = _read_truth(args.truth) if args.truth else None
-        table = kb.validate(base, truth=truth)
+        table = kb.validate(base, truth=args.truth)  # a path (read by kb.validation.read_truth) or None
         if args.json:
             print_json(table)
         else:

@@ -14,6 +14,7 @@ beside every row; ``include_extrapolated`` counts them in the headline too.
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +25,7 @@ from skeletons.datafiles import data_path
 from skeletons.errors import KnowledgeBaseError, PostureError
 from skeletons.types import check_sex
 
-from .query import KnowledgeBase
+from .query import KnowledgeBase, opened
 
 ANSUR_FILES = ("ANSUR_II_FEMALE_Public.csv", "ANSUR_II_MALE_Public.csv")
 #: columns of the ``accommodation`` table
@@ -109,9 +110,16 @@ def _notes(bodies: pd.DataFrame, where: str, *, sex_given: bool) -> list[str]:
     return out
 
 
-def accommodation(kb: KnowledgeBase, bodies: pd.DataFrame | None = None, *, source: str = "consensus",
-                  include_extrapolated: bool = False, seed: int = 0) -> tuple[pd.DataFrame, dict[str, Any]]:
+def accommodation(kb: KnowledgeBase | str | os.PathLike, bodies: pd.DataFrame | str | os.PathLike | None = None, *,
+                  source: str = "consensus", include_extrapolated: bool = False, seed: int = 0
+                  ) -> tuple[pd.DataFrame, dict[str, Any]]:
     """Expected share of ``bodies`` (default ANSUR II) inside each comfort range (module docstring).
+
+    Parameters
+    ----------
+    kb : an opened knowledge base (``kb.open``), or the path of its file
+    bodies : the population: a table with ``stature_m, mass_kg, sex`` (``read_anthropometry``), the path
+        of a CSV ``read_anthropometry`` reads, or None for ANSUR II
 
     Returns
     -------
@@ -128,8 +136,15 @@ def accommodation(kb: KnowledgeBase, bodies: pd.DataFrame | None = None, *, sour
     ------
     KnowledgeBaseError
         The population has a sex the knowledge base has no subjects of, or no body that can be queried.
+    TypeError
+        ``kb`` is neither a KnowledgeBase nor a path, or ``bodies`` neither a DataFrame nor a path.
     """
-    bodies = read_anthropometry() if bodies is None else bodies
+    kb = opened(kb, "accommodation")
+    if bodies is None or isinstance(bodies, (str, os.PathLike)):
+        bodies = read_anthropometry(bodies)
+    elif not isinstance(bodies, pd.DataFrame):
+        raise TypeError(f"accommodation: bodies is a {type(bodies).__name__}; expected a DataFrame (stature_m, mass_kg, "
+                        "sex; kb.read_anthropometry), the path of such a CSV, or None for ANSUR II.")
     h, m = bodies["stature_m"].to_numpy(float), bodies["mass_kg"].to_numpy(float)
     sex = bodies["sex"].to_numpy(object)
     missing = sorted({s for s in sex if s} - set(kb.interpolant.sexes))

@@ -22,7 +22,7 @@ range), or ``uncertain`` when no side holds half of them.
 from __future__ import annotations
 
 import functools
-
+import os
 import sqlite3
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -519,3 +519,20 @@ class KnowledgeBase:
 def open(path: str | Path) -> KnowledgeBase:  # noqa: A001 - kb.open(path) is the contract's name
     """Open a knowledge base built by ``posture kb build`` (``kb.builder.build``)."""
     return KnowledgeBase(path)
+
+
+def opened(kb: KnowledgeBase | str | os.PathLike, where: str) -> KnowledgeBase:
+    """``kb`` itself, or the knowledge base at that path (``open``): the functions that take an opened
+    knowledge base take its file too (a walkthrough's ``kb.validate("kb.sqlite")`` met an AttributeError).
+
+    Raises
+    ------
+    TypeError
+        ``kb`` is neither (the message names ``where``, the function).
+    """
+    if isinstance(kb, KnowledgeBase):
+        return kb
+    if isinstance(kb, (str, os.PathLike)):
+        return KnowledgeBase(kb)
+    raise TypeError(f"{where}: expected a KnowledgeBase (kb.open(path)) or the path of a knowledge-base file, "
+                    f"got {type(kb).__name__}.")

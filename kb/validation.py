@@ -11,6 +11,9 @@ subjects whose measured value (the mean of its trials) lies inside its 90 % inte
 """
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 from scipy.special import ndtri  # inverse standard normal CDF
@@ -18,7 +21,7 @@ from scipy.special import ndtri  # inverse standard normal CDF
 from skeletons.errors import KnowledgeBaseError
 
 from . import interpolate
-from .query import KnowledgeBase, StatureMassHull
+from .query import KnowledgeBase, StatureMassHull, opened
 
 #: columns of the ``validate`` table
 VALIDATION_COLUMNS = ("quantity", "kind", "method", "sex_mode", "n_subjects", "rmse", "mae", "max_abs", "bias",
@@ -66,7 +69,17 @@ def nested_loso_values(subjects: pd.DataFrame, values: pd.DataFrame) -> tuple[pd
     return mean, sd, choice
 
 
-def validate(kb: KnowledgeBase, *, truth: pd.DataFrame | None = None) -> pd.DataFrame:
+def read_truth(path: str | os.PathLike) -> pd.DataFrame:
+    """The truth table of ``validate`` from a CSV (``name``, then one column per quantity)."""
+    try:
+        return pd.read_csv(path)
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise KnowledgeBaseError(f"{path}: cannot read the truth table ({exc}). "
+                                 "Give a CSV with a name column and one column per quantity.") from None
+
+
+def validate(kb: KnowledgeBase | str | os.PathLike, *, truth: pd.DataFrame | str | os.PathLike | None = None
+             ) -> pd.DataFrame:
     """Nested leave-one-subject-out error and 90 % interval coverage per quantity (``VALIDATION_COLUMNS``).
 
     Errors are in the quantity's unit, against the subjects' measured values or, when given,
@@ -76,9 +89,9 @@ def validate(kb: KnowledgeBase, *, truth: pd.DataFrame | None = None) -> pd.Data
 
     Parameters
     ----------
-    kb : an opened knowledge base
-    truth : optional table with a ``name`` column (the subjects' names) and one column per
-        quantity: the ground truth to compare with instead of the measured values
+    kb : an opened knowledge base (``kb.open``), or the path of its file
+    truth : optional table (a DataFrame, or the path of a CSV) with a ``name`` column (the subjects'
+        names) and one column per quantity: the ground truth to compare with instead of the measured values
 
     Raises
     ------
@@ -86,7 +99,15 @@ def validate(kb: KnowledgeBase, *, truth: pd.DataFrame | None = None) -> pd.Data
         ``truth`` lacks a ``name`` column or a subject of the knowledge base, or has a column that is
         not one of its quantities; too few subjects to
         hold one out and still fit a model (``interpolate.MIN_SUBJECTS`` + 2).
+    TypeError
+        ``kb`` is neither a KnowledgeBase nor a path, or ``truth`` neither a DataFrame nor a path.
     """
+    kb = opened(kb, "validate")
+    if isinstance(truth, (str, os.PathLike)):
+        truth = read_truth(Path(truth))
+    elif truth is not None and not isinstance(truth, pd.DataFrame):
+        raise TypeError(f"validate: truth is a {type(truth).__name__}; expected a DataFrame (name, then one column "
+                        "per quantity) or the path of such a CSV.")
     n = len(kb.subjects)
     if n < interpolate.MIN_SUBJECTS + 2:
         raise KnowledgeBaseError(

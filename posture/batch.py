@@ -24,7 +24,8 @@ Nothing finished is lost:
 
 Manifest (CSV): ``capture``, ``subject``, ``stature_m``, ``mass_kg``, ``sex``, optionally
 ``static``, ``grf``, ``task``, ``up_axis``, ``units``, ``seated``; relative paths are resolved against the
-manifest's folder.
+manifest's folder. From Python the manifest may be a DataFrame with the same columns (read and
+checked alike; relative paths against the current folder).
 """
 from __future__ import annotations
 
@@ -87,7 +88,7 @@ class Trial:
     ``duplicate_of`` when it repeats an earlier row (it is reported and skipped)."""
 
     name: str
-    row: int
+    row: int  # the manifest's line (header = line 1), or the DataFrame's index label
     capture: Path
     subject: Subject | None
     static: Path | None = None
@@ -137,12 +138,43 @@ def _read_rows(path: Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
     return [c.lower() for c in lines[0][1]], lines[1:]
 
 
-def read_manifest(path: str | Path) -> list[Trial]:
+#: how the errors of a manifest given as a DataFrame name it (a CSV's name the file)
+FRAME_MANIFEST = "the manifest DataFrame"
+
+
+def _frame_rows(frame: pd.DataFrame) -> tuple[list[str], list[tuple[int, list[str]]]]:
+    """``_read_rows`` of a DataFrame: its column names (lower-case) and (row, cells) of every non-blank row, the
+    row being the index label when the index is unique integers (what a print of the frame shows), else the
+    position."""
+    if not len(frame.columns):
+        raise BatchError(f"{FRAME_MANIFEST}: the manifest is empty. Give it the columns {', '.join(REQUIRED_COLUMNS)} "
+                         "and one row per capture file.")
+    labels = (list(frame.index) if pd.api.types.is_integer_dtype(frame.index) and frame.index.is_unique
+              else range(len(frame)))
+    rows = []
+    for label, values in zip(labels, frame.itertuples(index=False, name=None)):
+        cells = ["" if _missing(v) else str(v).strip() for v in values]
+        if any(cells):
+            rows.append((int(label), cells))
+    return [str(c).strip().lower() for c in frame.columns], rows
+
+
+def _missing(value: Any) -> bool:
+    """An empty cell of a DataFrame: None, NaN, NaT or pd.NA."""
+    try:
+        return bool(pd.isna(value))
+    except (TypeError, ValueError):  # a list in a cell: not a missing value (its text is the cell)
+        return False
+
+
+def read_manifest(path: str | os.PathLike | pd.DataFrame) -> list[Trial]:
     """Read a batch manifest.
 
     Parameters
     ----------
-    path : path of the CSV manifest.
+    path : path of the CSV manifest, or a DataFrame with its columns (one row per trial; the errors name
+        'the manifest DataFrame' and its rows by index label; relative paths are resolved against the
+        current folder).
 
     Returns
     -------
@@ -165,6 +197,9 @@ def read_manifest(path: str | Path) -> list[Trial]:
     >>> [t.name for t in read_manifest(data_path("demo/manifest_real.csv"))]
     ['STS1', 'STSAsym1', 'STSweakLegs1', 'subject01_walk1', 'PiG_Motion-FlatFoot-Full', 'subject2_STS1']
     """
+    if isinstance(path, pd.DataFrame):
+        header, rows = _frame_rows(path)
+        return _trials_of(FRAME_MANIFEST, FRAME_MANIFEST, Path.cwd(), header, rows)
     path = Path(path)
     if path.is_dir():
         raise BatchError(f"{path}: is a folder, not a manifest. Pass the path of a CSV with columns "
@@ -178,19 +213,25 @@ def read_manifest(path: str | Path) -> list[Trial]:
     header, rows = _read_rows(path)
     if header[0].startswith("pathfiletype"):  # a TRC under another name (the header is lower-cased)
         raise BatchError(capture)
+    # absolute: workers on other machines or folders see the same paths
+    return _trials_of(str(path), path.name, path.resolve().parent, header, rows)
+
+
+def _trials_of(where: str, name: str, base: Path, header: list[str], rows: list[tuple[int, list[str]]]) -> list[Trial]:
+    """The trials of a manifest's header and rows (a CSV's or a DataFrame's): ``where`` names the manifest in
+    its own errors, ``name`` in a row's (``<name> row <line>``); relative paths are resolved against ``base``."""
     if not rows:
-        raise BatchError(f"{path}: the manifest has no trials. Add one row per capture file.")
-    _check_header(path, header)
-    base = path.resolve().parent  # absolute: workers on other machines or folders see the same paths
-    trials = [_trial_of_row(base, path, line, header, cells) for line, cells in rows]
-    return _unique_names(_mark_duplicates(_one_body_per_subject(trials, path.name)))
+        raise BatchError(f"{where}: the manifest has no trials. Add one row per capture file.")
+    _check_header(where, header)
+    trials = [_trial_of_row(base, name, line, header, cells) for line, cells in rows]
+    return _unique_names(_mark_duplicates(_one_body_per_subject(trials, name)))
 
 
 #: every column a manifest may have
 KNOWN_COLUMNS = REQUIRED_COLUMNS + OPTIONAL_COLUMNS + LIST_COLUMNS + TEXT_COLUMNS
 
 
-def _check_header(path: Path, header: list[str]) -> None:
+def _check_header(path: str, header: list[str]) -> None:
     """One error for the whole manifest when its header is wrong: a required column missing (every row
     would fail alike), the cells separated by ';' or tabs, or a column that is a misspelling of a known
     one (it would be ignored, and the trials run without it). Other columns (notes ...) are ignored."""
@@ -248,8 +289,8 @@ def bundled_trial(name: str) -> Trial:
 UNNAMED_SUBJECT = "subject"
 
 
-def _trial_of_row(base: Path, manifest: Path, line: int, header: list[str], cells: list[str]) -> Trial:
-    where = f"{manifest.name} row {line}"  # the line of the file (header = line 1)
+def _trial_of_row(base: Path, manifest: str, line: int, header: list[str], cells: list[str]) -> Trial:
+    where = f"{manifest} row {line}"  # the line of the file (header = line 1), or the DataFrame's row
     row = dict(zip(header, cells + [""] * (len(header) - len(cells))))
     capture_text = _cell(row.get("capture"))
     trial_text = _cell(row.get("trial"))
@@ -393,7 +434,13 @@ def _mark_duplicates(trials: list[Trial]) -> list[Trial]:
 
 def _unique_names(trials: list[Trial]) -> list[Trial]:
     """Folder names: the capture's stem, prefixed by the subject where stems repeat, then by the
-    capture's folder, then suffixed by the row; a duplicate shares the name of the row it repeats."""
+    capture's folder, then suffixed by the row; a duplicate shares the name of the row it repeats.
+
+    A row that cannot run (``problem``) takes part like any other: the names depend on the manifest's rows only,
+    not on which of them are valid, so correcting a bad row renames no trial and ``resume`` keeps the others. A
+    trial renamed because of such a row says so in its notes (a walkthrough: a row with the mass in grams, of the
+    capture STS1, renamed the good STS1 Subject4_STS1 while its siblings kept their names, without a word why).
+    """
     live = [t for t in trials if t.duplicate_of is None]
     names = {t.row: t.name for t in live}
     for rename in (lambda t: f"{t.subject_name}_{t.name}", lambda t: f"{t.subject_name}_{t.capture.parent.name}_{t.name}",
@@ -407,9 +454,16 @@ def _unique_names(trials: list[Trial]) -> list[Trial]:
     out = []
     for t in trials:
         name = names[t.row] if t.duplicate_of is None else names[by_row[t.duplicate_of].row]
-        # said in the row's notes (a walkthrough: two rows named t1 became S4_t1_row2, S4_t1_row3 without a word)
-        said = (f"trial name {t.name!r} is another row's too: this row's folder and name are {name!r}",) \
-            if t.duplicate_of is None and name != t.name else ()
+        said: tuple[str, ...] = ()
+        if t.duplicate_of is None and name != t.name:
+            bad = [o.row for o in live if o.problem is not None and o.name == t.name and o.row != t.row]
+            if bad and t.problem is None:
+                many = len(bad) > 1
+                said += (f"row{'s' if many else ''} {', '.join(map(str, bad))} {'have' if many else 'has'} the same trial "
+                         f"name {t.name!r} and cannot run; the names are given as if {'they' if many else 'it'} ran, so "
+                         f"correcting {'them' if many else 'it'} renames no trial (--resume keeps this one)",)
+            # said in the row's notes (a walkthrough: two rows named t1 became S4_t1_row2, S4_t1_row3 without a word)
+            said += (f"trial name {t.name!r} is another row's too: this row's folder and name are {name!r}",)
         out.append(replace(t, name=name, notes=t.notes + said))
     return out
 
@@ -590,7 +644,7 @@ def _prepare_out(out_dir: str | Path) -> Path:
 
 
 def run_batch(
-    trials: list[Trial],
+    trials: list[Trial] | str | os.PathLike | pd.DataFrame,
     out_dir: str | Path,
     trial_fn: TrialFn | None = None,
     *,
@@ -599,12 +653,13 @@ def run_batch(
     scheduler: str | None = None,
     options: Mapping[str, Any] | None = None,
     progress: bool = True,
+    parquet: bool = False,
 ) -> pd.DataFrame:
     """Run every trial; write ``out_dir/<trial>/`` and merge ``out_dir/batch_summary.csv``.
 
     Parameters
     ----------
-    trials : from :func:`read_manifest`.
+    trials : from :func:`read_manifest`, or the manifest itself (a CSV's path or a DataFrame), read with it.
     out_dir : results folder (created; a file there is an error).
     trial_fn : ``trial_fn(trial, trial_dir, **options) -> summary dict``; a module-level
         function (it is pickled to the workers). Default: ``posture.process.process_manifest_trial``.
@@ -613,12 +668,15 @@ def run_batch(
     scheduler : address of a Dask distributed scheduler; runs the trials there instead.
     options : keyword options passed to ``trial_fn`` and recorded in the fingerprint.
     progress : show a tqdm bar on stderr.
+    parquet : also write the tidy Parquet tables of the batch's finished trials that are not failed to
+        ``out_dir/parquet/`` (``posture.parquet.write_summary_parquet``; ``posture batch --parquet``).
 
     Returns
     -------
     DataFrame with columns ``SUMMARY_COLUMNS``, one row per manifest row in manifest order;
     batch_summary.csv holds these rows and, after them, the rows of earlier batches for trials
     this one did not run. It is rewritten after every trial, so an interrupted batch keeps it.
+    With ``parquet``, ``table.attrs["parquet"]`` is ``{table name: path}`` of the Parquet files written.
 
     Raises
     ------
@@ -631,12 +689,24 @@ def run_batch(
     >>> table["status"].value_counts()["ok"]  # doctest: +SKIP
     8
     """
+    if isinstance(trials, (str, os.PathLike, pd.DataFrame)):  # not the characters of a path
+        trials = read_manifest(trials)
+    trials = list(trials)
+    other = next((t for t in trials if not isinstance(t, Trial)), None)
+    if other is not None:
+        raise TypeError(f"run_batch: trials holds a {type(other).__name__}; expected the Trials of read_manifest, or a "
+                        "manifest (the path of a CSV, or a DataFrame).")
     if int(workers) < 1:
         raise BatchError(f"--workers {workers}: needs at least 1 worker. Pass --workers 1 or more.")
     options = dict(options or {})
     out_dir = _prepare_out(out_dir)
     with _batch_lock(out_dir):
-        return _run_locked(trials, out_dir, trial_fn, int(workers), resume, scheduler, options, progress)
+        table = _run_locked(trials, out_dir, trial_fn, int(workers), resume, scheduler, options, progress)
+        if parquet:  # under the lock: no other batch rewrites the folders while they are read
+            from .parquet import write_summary_parquet
+
+            table.attrs["parquet"] = write_summary_parquet(table, out_dir)
+        return table
 
 
 def _run_locked(trials: list[Trial], out_dir: Path, trial_fn: TrialFn | None, workers: int, resume: bool,

@@ -25,9 +25,10 @@ import pandas as pd
 from skeletons.osim import PELVIS_TRANSLATIONS
 
 from .atomic import atomic_path
-from .results import read_results
+from .results import find_results, read_results
 
-__all__ = ["TABLES", "COLUMNS", "PARQUET_FOLDER", "UNIT_OF_SUFFIX", "tidy_table", "unit_of", "write_batch_parquet"]
+__all__ = ["TABLES", "COLUMNS", "PARQUET_FOLDER", "UNIT_OF_SUFFIX", "tidy_table", "unit_of", "write_batch_parquet",
+           "write_summary_parquet"]
 
 #: the tables written, each from the ``TrialResult`` field of the same name
 TABLES = ("angles", "torques", "contacts", "coordinates", "residuals")
@@ -100,14 +101,19 @@ def _trial_rows(table: str, trials: list) -> Iterator[pd.DataFrame]:
         yield tidy_table(table, wide, trial=t.name, subject=subject, seated=seated)
 
 
-def write_batch_parquet(folders: Iterable[str | os.PathLike], out_dir: str | os.PathLike) -> dict[str, Path]:
+def write_batch_parquet(folders: str | os.PathLike | Iterable[str | os.PathLike], out_dir: str | os.PathLike
+                        ) -> dict[str, Path]:
     """Write the tidy tables of every finished trial folder in ``folders`` to ``out_dir/parquet/``.
 
+    ``folders``: trial folders, or one folder: a trial's, or a batch's (its trials: ``posture.results.find_results``),
+    not the characters of its name.
     Returns ``{table: path}`` of the files written (a table no trial has is not written).
     """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    if isinstance(folders, (str, os.PathLike)):
+        folders = find_results(folders)
     schema = _schema()
     trials = [t for t in (read_results(f, fields=("summary", "angles")) for f in folders) if t.finished]
     written: dict[str, Path] = {}
@@ -126,3 +132,10 @@ def write_batch_parquet(folders: Iterable[str | os.PathLike], out_dir: str | os.
                 writer.close()
         written[table] = path
     return written
+
+
+def write_summary_parquet(table: pd.DataFrame, out_dir: str | os.PathLike) -> dict[str, Path]:
+    """``write_batch_parquet`` of a batch's summary table (``posture.batch.run_batch``, batch_summary.csv): the
+    folders of its trials that are finished (``run`` done or kept) and not failed."""
+    usable = table[table["run"].isin(("done", "kept")) & (table["status"] != "failed")]
+    return write_batch_parquet(usable["folder"], out_dir)

@@ -90,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
 
         GateCriteria.from_file(args.gate)  # a bad table fails once, not once per trial
     table = run_batch(trials, args.out, workers=args.workers, resume=args.resume, scheduler=args.scheduler,
-                      options=options, progress=not args.no_progress)
+                      options=options, progress=not args.no_progress, parquet=args.parquet)
     status, run = table["status"].value_counts(), table["run"].value_counts()
     skipped = f", {status.get('skipped', 0)} skipped" if status.get("skipped", 0) else ""
     print(f"{len(table)} trials: {status.get('ok', 0)} ok, {status.get('poor', 0)} poor, {status.get('failed', 0)} failed{skipped} "
@@ -103,10 +103,7 @@ def run(args: argparse.Namespace) -> int:
         if row.status != "ok":
             print(f"  {row.status} {row.trial} (row {row.row}, {row.run}): {row.status_reasons}", file=sys.stderr)
     if args.parquet:
-        from posture.parquet import write_batch_parquet
-
-        usable = table[table["run"].isin(("done", "kept")) & (table["status"] != "failed")]
-        written = write_batch_parquet(usable["folder"], args.out)  # finished trials that are not failed
+        written = table.attrs["parquet"]  # finished trials that are not failed (posture.parquet.write_summary_parquet)
         print(f"Parquet: {', '.join(str(p) for p in written.values()) or 'no finished trial'}"
               f"{' (failed trials left out)' if (table['status'] == 'failed').any() else ''}")
     return 1 if status.get("failed", 0) else 0

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from posture.jsonify import print_json
 
-#: keys of every per-axis and combined block of ``evaluate --json``
+#: keys of every per-axis and combined block of ``evaluate --json``: attributes of ``iso2631.Iso2631Result``
+#: (``rms_ms2`` is its ``aw_ms2``)
 EVALUATE_KEYS = ("rms_ms2", "vdv_ms175", "mtvv_ms2", "crest_factor", "comfort")
 
 
@@ -98,7 +99,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     results = iso2631.evaluate_axes(signals, fs, weightings=weightings, context=args.context, method=args.running,
                                     where=str(args.accel))
     used = {**iso2631.AXIS_WEIGHTING, **(weightings or {})}
-    blocks = {name: dict(zip(EVALUATE_KEYS, r)) | ({"weighting": used[name]} if name in used else {})
+    blocks = {name: {k: getattr(r, k) for k in EVALUATE_KEYS} | ({"weighting": used[name]} if name in used else {})
               for name, r in results.items()}
     out = {"file": str(args.accel), "fs_hz": fs, "duration_s": len(next(iter(signals.values()))) / fs,
            "context": args.context, "k": iso2631.k_factors(args.context), **blocks}
@@ -235,7 +236,7 @@ def _stht(args: argparse.Namespace) -> int:
     out = {"model": model.name, "quantity": args.quantity, "population": args.population,
            "accel_rms_ms2": STANDARD_ACCEL_RMS_MS2 if args.accel_rms is None else args.accel_rms,
            "masses_kg": dict(model.masses), "params": dict(model.params), "units": dict(UNITS),
-           "resonances": {m: {"freq_hz": fr, "peak": pk} for m, (fr, pk) in res.items()},
+           "resonances": {m: {"freq_hz": r.frequency_hz, "peak": r.magnitude} for m, r in res.items()},
            "iso5982_head": {"relative_rms_magnitude": iso.relative_rms_magnitude, "rms_phase_deg": iso.rms_phase_deg,
                             "max_phase_deg": iso.max_phase_deg},
            "curves": table.to_dict(orient="list")}

@@ -1,7 +1,8 @@
 """Whole-body vibration: lumped seated-human models and ISO 2631-1 evaluation.
 
-- ``LumpedModel``, ``Link``: masses and Kelvin-Voigt links as data; transmissibility,
-  apparent mass, resonances, time response (``model.py``).
+- ``LumpedModel``, ``Link``: masses and Kelvin-Voigt links as data; transmissibility (an array, or
+  ``transmissibility_table``: one labelled column per mass), apparent mass, resonances (``Resonance``
+  named tuples), time response (``model.py``).
 - ``FiveDOF``: the project's 5-DOF seated model (topology, the study's bounds, masses from the
   subject's segments, per-kg default k and c: ``fivedof.py``; derivation in docs/vibration_model.md).
 - ``biodynamics``: the measured references (ISO 5982 mean STHT, Fairley & Griffin's apparent mass
@@ -25,6 +26,7 @@ from .indices import trial_indices as trial_indices
 from .magnitude import at_magnitude as at_magnitude
 from .model import Link as Link
 from .model import LumpedModel as LumpedModel
+from .model import Resonance as Resonance
 
-__all__ = ["FiveDOF", "Identification", "LumpedModel", "Link", "at_magnitude", "biodynamics", "identify",
+__all__ = ["FiveDOF", "Identification", "LumpedModel", "Link", "Resonance", "at_magnitude", "biodynamics", "identify",
            "iso2631", "trial_indices"]

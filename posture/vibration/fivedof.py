@@ -169,7 +169,7 @@ class FiveDOF:
         >>> model = FiveDOF.for_subject(Subject(1.62, 55.0, "female"))
         >>> model.name
         '5-DOF 1.62 m 55 kg female'
-        >>> round(model.resonances()["head"][0], 1)  # Hz
+        >>> round(model.resonances()["head"].frequency_hz, 1)
         4.7
         """
         population = "" if subject.population == "deleva" else f" {subject.population}"

@@ -100,8 +100,8 @@ def trial_indices(subject: Subject, reference_signal=None) -> dict:
     head_aw = iso2631.rms(iso2631.weight_signal(head, fs, "Wk"))
     return {
         "model": model.name,
-        "resonance_hz": {k: round(v[0], 4) for k, v in res.items()},
-        "peak_transmissibility": {k: round(v[1], 4) for k, v in res.items()},
+        "resonance_hz": {k: round(r.frequency_hz, 4) for k, r in res.items()},
+        "peak_transmissibility": {k: round(r.magnitude, 4) for k, r in res.items()},
         "reference_signal": name,
         "reference_aw_ms2": seat_r.aw_ms2,
         "reference_vdv_ms175": seat_r.vdv_ms175,

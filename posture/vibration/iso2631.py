@@ -59,13 +59,22 @@ Context = Literal["health", "comfort"]
 
 
 class Iso2631Result(NamedTuple):
-    """ISO 2631-1 basic and additional values of one weighted signal (or axis combination)."""
+    """ISO 2631-1 basic and additional values of one weighted signal (or axis combination).
+
+    ``aw_ms2`` is the weighted r.m.s. a_w; ``rms_ms2`` is the same value under the key of
+    ``posture vibration evaluate --json`` (docs/json.md).
+    """
 
     aw_ms2: float
     vdv_ms175: float
     mtvv_ms2: float
     crest_factor: float
     comfort: str | None  # None where ISO 2631-1 Annex C's comfort scale does not apply (``comfort_applies``)
+
+    @property
+    def rms_ms2(self) -> float:
+        """``aw_ms2``, named as in the evaluate command's JSON."""
+        return self.aw_ms2
 
 
 # --- reference tables ---------------------------------------------------------------------

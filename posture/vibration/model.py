@@ -28,9 +28,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Iterable, Literal, Mapping
+from typing import Iterable, Literal, Mapping, NamedTuple
 
 import numpy as np
+import pandas as pd
 from scipy import optimize, signal
 
 from skeletons.errors import VibrationError
@@ -44,6 +45,13 @@ DEFAULT_K_BOUNDS = (0.0, 2.0e6)
 DEFAULT_C_BOUNDS = (0.0, 1.0e5)
 
 Quantity = Literal["displacement", "velocity", "acceleration"]
+
+
+class Resonance(NamedTuple):
+    """The largest |transmissibility| of one mass: where and how high. A tuple, so ``f, peak = r`` unpacks it."""
+
+    frequency_hz: float
+    magnitude: float  # |z_i / z0| at the peak (dimensionless; rad per m for a rotation)
 
 
 @dataclass(frozen=True)
@@ -173,8 +181,12 @@ class LumpedModel:
         return system_matrices(self)
 
     def transmissibility(self, freq_hz: np.ndarray) -> np.ndarray:
-        """Acceleration transmissibility mass / base, (F, n_masses) complex."""
+        """Acceleration transmissibility mass / base, (F, n_masses) complex; columns in ``mass_names`` order."""
         return transmissibility(self, freq_hz)
+
+    def transmissibility_table(self, freq_hz: np.ndarray) -> pd.DataFrame:
+        """``transmissibility`` labelled: ``frequency_hz``, then one complex column per mass (``mass_names``)."""
+        return transmissibility_table(self, freq_hz)
 
     def frequency_response(self, freq_hz: np.ndarray, quantity: Quantity = "acceleration") -> np.ndarray:
         """Response per unit seat acceleration, (F, n) complex: m, m/s or m/s^2 per m/s^2."""
@@ -184,8 +196,8 @@ class LumpedModel:
         """Force at the base / base acceleration, (F,) complex kg (``through``: link labels, e.g. seat)."""
         return apparent_mass(self, freq_hz, through)
 
-    def resonances(self, fmin_hz: float = 0.5, fmax_hz: float = 30.0) -> dict[str, tuple[float, float]]:
-        """Mass name -> (frequency of the largest |transmissibility| in Hz, that peak)."""
+    def resonances(self, fmin_hz: float = 0.5, fmax_hz: float = 30.0) -> dict[str, Resonance]:
+        """Mass name -> ``Resonance(frequency_hz, magnitude)`` of its largest |transmissibility|."""
         return resonances(self, fmin_hz, fmax_hz)
 
     def state_space(self) -> signal.StateSpace:
@@ -333,6 +345,14 @@ def transmissibility(model: LumpedModel, freq_hz: np.ndarray) -> np.ndarray:
     return _solve(model, freq_hz)[0][0]
 
 
+def transmissibility_table(model: LumpedModel, freq_hz: np.ndarray) -> pd.DataFrame:
+    """``transmissibility`` as a table: ``frequency_hz`` (F,), then one complex column per mass, named as in
+    ``model.mass_names`` (``np.abs(table["head"])`` is the head's magnitude)."""
+    f = _freq(freq_hz)
+    T = transmissibility(model, f)
+    return pd.DataFrame({"frequency_hz": f, **{m: T[:, i] for i, m in enumerate(model.mass_names)}})
+
+
 def frequency_response(model: LumpedModel, freq_hz: np.ndarray, quantity: Quantity = "acceleration") -> np.ndarray:
     """Absolute displacement, velocity or acceleration per unit seat acceleration, (F, n).
 
@@ -472,8 +492,8 @@ def apparent_mass(model: LumpedModel, freq_hz: np.ndarray, through: Iterable[str
     return out
 
 
-def resonances(model: LumpedModel, fmin_hz: float = 0.5, fmax_hz: float = 30.0) -> dict[str, tuple[float, float]]:
-    """Largest |transmissibility| per mass in [fmin, fmax]: name -> (freq_hz, peak)."""
+def resonances(model: LumpedModel, fmin_hz: float = 0.5, fmax_hz: float = 30.0) -> dict[str, Resonance]:
+    """Largest |transmissibility| per mass in [fmin, fmax]: name -> ``Resonance(frequency_hz, magnitude)``."""
     if not 0 <= fmin_hz < fmax_hz:
         raise VibrationError(f"resonances: need 0 <= fmin < fmax, got {fmin_hz}..{fmax_hz} Hz.")
     grid = np.geomspace(max(fmin_hz, 1e-3), fmax_hz, 801)
@@ -487,7 +507,7 @@ def resonances(model: LumpedModel, fmin_hz: float = 0.5, fmax_hz: float = 30.0) 
             options={"xatol": 1e-4},
         )
         f_peak, peak = (float(res.x), float(-res.fun)) if -res.fun >= mag[j, i] else (float(grid[j]), float(mag[j, i]))
-        out[name] = (f_peak, peak)
+        out[name] = Resonance(f_peak, peak)
     return out
 
 
