@@ -32,7 +32,7 @@ diagnosis): a trial fitted with hips located on itself has had its own hip error
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -129,8 +129,8 @@ def _sampled(capture: Capture, skeleton: Skeleton, sides: Sequence[str], n: int)
                        f"each side ({', '.join(lacking) or 'not on both at once'}); locating the "
                        "hips needs a motion trial with the thigh markers seen. Pick another trial of the subject.")
     idx = good[np.linspace(0, len(good) - 1, min(n, len(good))).astype(int)]
-    return Capture(capture.labels, capture.positions_m[idx], capture.rate_hz, capture.source, capture.notes,
-                   capture.filled[idx], dict(capture.metadata), capture.first_frame)
+    return replace(capture, positions_m=capture.positions_m[idx], filled=capture.filled[idx],
+                   metadata=dict(capture.metadata))
 
 
 def _rms(r: np.ndarray, present: np.ndarray) -> float:

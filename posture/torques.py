@@ -86,7 +86,10 @@ def heading(model: pin.Model, q: np.ndarray) -> np.ndarray:
 
 
 def plates_at(time_grf: np.ndarray, plates: list[dict], time_s: np.ndarray) -> list[dict]:
-    """Plates resampled (linear) at the motion's times; zero outside the GRF recording."""
+    """Plates resampled (linear) at the motion's times; zero outside the GRF recording.
+
+    ``time_s`` is the capture's clock (``Capture.time_s``: a slice or a cut trial starts where it starts
+    in the recording), so ``time_grf`` must be the GRF's own time column, not one shifted to 0."""
     out = []
     for p in plates:
         out.append({k: (np.stack([np.interp(time_s, time_grf, p[k][:, i], left=0.0, right=0.0) for i in range(3)], axis=1)
@@ -119,8 +122,9 @@ def joint_torques(skeleton, motion: Motion, *, grf: str | os.PathLike | pd.DataF
     skeleton : skeletons.Skeleton the motion was fitted with.
     motion : Motion, q (T, nq).
     grf : measured ground reaction forces (path of an OpenSim GRF .mot or C3D, its table, or the
-        ``(time, plates)`` pair ``posture.io.read_grf`` returned); each plate is given to the nearer
-        foot, frame by frame. The feet are then not estimated (the seat is).
+        ``(time, plates)`` pair ``posture.io.read_grf`` returned), sampled at ``motion.time_s`` (the
+        capture's clock); each plate is given to the nearer foot, frame by frame. The feet are then not
+        estimated (the seat is).
     cutoff_hz : low-pass cut-off of the coordinates (None: no filter).
     seated : (T,) bool, frames where seat pan and backrest can push (default: all).
     wheel : add bilateral hand contacts on a steering wheel.

@@ -1,8 +1,9 @@
 """Capture and Motion: the plain data passed between pipeline stages."""
 from __future__ import annotations
 
+import math
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
@@ -40,6 +41,14 @@ class Capture:
     metadata : mapping
         ``format``, ``vendor``, ``units_found``, ``up_axis``, ``axis_conversion``,
         ``original_labels``, ``markerset``, ``unmatched`` and any reader-specific extras.
+    first_frame : int
+        Index (0-based) of the first frame in the recording it comes from: a C3D's header first
+        frame - 1, a TRC's first ``Frame#`` - 1, ``start`` more for ``frames(start, stop)``.
+    time_origin_s : float
+        The recording's clock at its frame 0, s: 0 when the frame numbers are the clock (C3D, and a
+        TRC whose ``Time`` column agrees with its ``Frame#``); otherwise what the file's time column
+        says (a TRC whose ``Time`` does not follow ``Frame#``, a wide CSV whose ``time_s`` does not
+        start at 0).
     """
 
     labels: tuple[str, ...]
@@ -50,6 +59,7 @@ class Capture:
     filled: np.ndarray | None = None
     metadata: Mapping[str, Any] = field(default_factory=dict)
     first_frame: int = 0
+    time_origin_s: float = 0.0
 
     def __post_init__(self) -> None:
         where = str(self.source) if self.source else "capture"
@@ -73,6 +83,20 @@ class Capture:
         object.__setattr__(self, "metadata", MappingProxyType(dict(self.metadata)))
         if self.source is not None:
             object.__setattr__(self, "source", Path(self.source))
+        try:
+            origin = float(self.time_origin_s)
+        except (TypeError, ValueError):
+            origin = math.nan
+        if not math.isfinite(origin):
+            raise CaptureError(f"{where}: time_origin_s={self.time_origin_s!r} is not a number of seconds. Give the "
+                               "recording's clock at its frame 0 (0 for most files).")
+        object.__setattr__(self, "first_frame", int(self.first_frame))
+        object.__setattr__(self, "time_origin_s", origin)
+
+    def __reduce__(self):
+        """Pickled and deep-copied through the constructor: a mapping proxy does not pickle."""
+        values = (getattr(self, f.name) for f in fields(self))
+        return type(self), tuple(dict(v) if isinstance(v, MappingProxyType) else v for v in values)
 
     @property
     def n_frames(self) -> int:
@@ -84,8 +108,10 @@ class Capture:
 
     @property
     def time_s(self) -> np.ndarray:
-        """(T,) time of each frame from the first frame, s."""
-        return np.arange(self.n_frames) / self.rate_hz
+        """(T,) time of each frame on the recording's clock, s: ``time_origin_s + (first_frame + i) / rate_hz``
+        (a trial exported whole starts at 0; ``frames(500, 900)`` of it, a TRC cut at ``Time`` 5.00 s and a
+        C3D whose first frame is 501 at 100 Hz start at 5.0 s), so measured forces on that clock line up."""
+        return self.time_origin_s + (self.first_frame + np.arange(self.n_frames)) / self.rate_hz
 
     @property
     def missing(self) -> np.ndarray:
@@ -129,19 +155,16 @@ class Capture:
         original = list(metadata.get("original_labels") or ())
         if len(original) == self.n_markers:  # keep the file's labels parallel to the markers kept
             metadata["original_labels"] = [original[i] for i in idx]
-        return Capture(
-            labels=tuple(labels), positions_m=self.positions_m[:, idx, :], rate_hz=self.rate_hz,
-            source=self.source, notes=self.notes, filled=self.filled[:, idx],
-            metadata=metadata, first_frame=self.first_frame,
-        )
+        return replace(self, labels=tuple(labels), positions_m=self.positions_m[:, idx, :], filled=self.filled[:, idx],
+                       metadata=metadata)
 
     def frames(self, start: int, stop: int) -> "Capture":
-        """A capture with frames ``start:stop``."""
-        return Capture(
-            labels=self.labels, positions_m=self.positions_m[start:stop], rate_hz=self.rate_hz,
-            source=self.source, notes=self.notes, filled=self.filled[start:stop],
-            metadata=dict(self.metadata), first_frame=self.first_frame + start,
-        )
+        """A capture with frames ``start:stop`` (Python's slice rules), on the same clock: its ``time_s`` is
+        ``self.time_s[start:stop]``."""
+        start, stop, _ = slice(start, stop).indices(self.n_frames)
+        stop = max(start, stop)
+        return replace(self, positions_m=self.positions_m[start:stop], filled=self.filled[start:stop],
+                       metadata=dict(self.metadata), first_frame=self.first_frame + start)
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,7 +1,7 @@
 """Skeleton: a Pinocchio model of a seated human with its marker and joint-centre frames."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 from typing import Mapping
 
@@ -65,6 +65,12 @@ class Skeleton:
             )
         neutral.setflags(write=False)
         object.__setattr__(self, "neutral", neutral)
+
+    def __reduce__(self):
+        """Pickled and deep-copied through the constructor (a mapping proxy does not pickle; ``pin.Model``
+        does), so a skeleton can be sent to a worker process."""
+        values = (getattr(self, f.name) for f in fields(self))
+        return type(self), tuple(dict(v) if isinstance(v, MappingProxyType) else v for v in values)
 
     @property
     def name(self) -> str:

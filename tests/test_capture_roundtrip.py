@@ -29,6 +29,8 @@ def _assert_same(back, c, atol):
     assert back.labels == c.labels
     assert back.rate_hz == pytest.approx(c.rate_hz, rel=1e-6)
     assert back.n_frames == c.n_frames and back.first_frame == c.first_frame
+    # the clock too (Frame# and Time of a TRC, a C3D's first frame), to the rate's precision (C3D: float32)
+    np.testing.assert_allclose(back.time_s, c.time_s, rtol=1e-6, atol=0)
     np.testing.assert_array_equal(back.missing, c.missing)
     np.testing.assert_allclose(back.positions_m, c.positions_m, atol=atol, equal_nan=True)
 

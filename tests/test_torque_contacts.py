@@ -160,7 +160,8 @@ def test_c3d_force_platforms_read_in_metres_with_cop_on_the_plate():
     path = MOCAP / "BTKData/Input/C3DSamples/PiG/PiG_Motion-FlatFoot-Full.c3d"
     time, plates = read_grf(path)
     assert [p["name"] for p in plates] == ["platform_1", "platform_2"]
-    assert time.shape == (3150,) and time[1] == pytest.approx(1e-3)  # 1000 Hz analogs
+    assert time.shape == (3150,) and time[1] - time[0] == pytest.approx(1e-3)  # 1000 Hz analogs
+    assert time[0] == pytest.approx(1.47)  # the C3D's clock: first frame 148 at 100 Hz, as read_capture gives its markers
     import ezc3d
 
     corners = [np.asarray(p["corners"]) * 1e-3 for p in ezc3d.c3d(str(path), extract_forceplat_data=True)["data"]["platform"]]

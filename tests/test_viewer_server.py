@@ -130,6 +130,11 @@ def test_session_shows_trial_and_plays_every_frame_in_order(app_factory, trial_d
         assert s.panels.trial.slider.value == 2 and s.panels.trial.slider.max == 60  # counted as the counter counts
         s.panels.trial.slider.value = 30  # the server's own move to the 30th frame
         assert s.playback.frame == 29 and "Frame 30 / 60" in s.panels.trial.counter.content
+        # the counter's time is the capture's clock (angles.csv time_s), which a cut capture or a C3D starts late
+        s.trial.angles["time_s"] += 5.0
+        s.panels.trial.slider.value = 31
+        t31 = float(s.trial.angles["time_s"].iloc[30])
+        assert t31 > 5.0 and f"t = {t31:.2f} s" in s.panels.trial.counter.content
         # a user's drag while playing: playback pauses and shows the frame dragged to
         from types import SimpleNamespace
 

@@ -326,8 +326,10 @@ class TrialPanel:
             handle.disabled = n_frames < 2
             handle.visible = n_frames >= 2
 
-    def show_counter(self, frame: int, n_frames: int, rate_hz: float | None) -> None:
-        t = f" · t = {frame / rate_hz:.2f} s · {rate_hz:g} Hz" if rate_hz else ""
+    def show_counter(self, frame: int, n_frames: int, rate_hz: float | None, time_s: float | None = None) -> None:
+        """``time_s``: the frame's time on the capture's clock (angles.csv), which a cut capture or a C3D
+        starts later than 0; else ``frame / rate_hz``."""
+        t = f" · t = {(frame / rate_hz if time_s is None else time_s):.2f} s · {rate_hz:g} Hz" if rate_hz else ""
         self.counter.content = f"**Frame {frame + 1} / {n_frames}**{t}"
 
     def show_plot(self, angles: pd.DataFrame | None) -> None:

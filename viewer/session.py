@@ -369,7 +369,9 @@ class Session:
             if refresh:
                 self._table_at = now
                 t.slider.value = frame + 1
-                t.show_counter(frame, trial.n_frames, trial.rate_hz)
+                clock = trial.angles["time_s"] if trial.angles is not None and "time_s" in trial.angles else None
+                t.show_counter(frame, trial.n_frames, trial.rate_hz,
+                               float(clock.iloc[frame]) if clock is not None and frame < len(clock) else None)
                 angles = self.app.angles_at(trial, frame)
                 verdicts, ranges = self.app.verdicts(angles)
                 t.table.content = angle_table_markdown(angles, verdicts, ranges)

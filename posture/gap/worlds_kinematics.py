@@ -26,7 +26,7 @@ STS1's injections, to check it elsewhere.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -109,8 +109,7 @@ def segment_frame_markers(skeleton: Skeleton, capture: Capture, segment: str,
 
 
 def _with_positions(capture: Capture, X: np.ndarray, note: str) -> Capture:
-    return Capture(capture.labels, X, capture.rate_hz, capture.source, capture.notes + (note,), capture.filled,
-                   capture.metadata, capture.first_frame)
+    return replace(capture, positions_m=X, notes=capture.notes + (note,))
 
 
 def move_marker(capture: Capture, skeleton: Skeleton, marker: str, vector_m) -> tuple[Capture, Injection]:

@@ -24,7 +24,8 @@ class RawCapture:
     reader: str = "posture"          # what read the file: "ezc3d 1.7.2", "c3d 0.6.0", "posture TRC reader", ...
     up_hint: str | None = None       # the file's own statement of its up axis ("+z", "+y", ...)
     up_hint_source: str = ""         # where up_hint comes from ("POINT:Y_SCREEN", "OpenSim TRC")
-    first_frame: int = 0
+    first_frame: int = 0               # 0-based index of the first frame in the recording
+    time_origin_s: float = 0.0         # the file's clock at frame 0 when it is not the frame numbers' (``Capture``)
     dropped: list[str] = field(default_factory=list)   # model outputs left out (not markers)
     notes: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)   # what the user must hear about (also in notes)

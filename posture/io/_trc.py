@@ -9,6 +9,7 @@ state a ``NumMarkers`` that disagrees with the labels; all of that is tolerated 
 from __future__ import annotations
 
 import math
+from decimal import Decimal, InvalidOperation
 from pathlib import Path
 
 import numpy as np
@@ -140,6 +141,10 @@ def read_trc(path: Path) -> RawCapture:
             first_frame = max(int(float(frame_numbers[0])) - 1, 0)
         except ValueError:
             first_frame = 0
+    time_origin_s = _time_origin(times, first_frame, float(rate))
+    if time_origin_s:
+        notes.append(f"the Time column starts at {times[0]} s at Frame# {frame_numbers[0]}, not at "
+                     f"{first_frame / rate:.6g} s: time_s follows the Time column")
     if crlf:
         vendor = "Motion Analysis"
     elif header.get("OrigDataStartFrame", "").strip() == "0" and header.get("Units", "").strip() == "m":
@@ -148,7 +153,8 @@ def read_trc(path: Path) -> RawCapture:
         vendor = "OpenSim"
     return RawCapture(
         format="trc", labels=labels, positions=positions, rate_hz=float(rate),
-        units=header.get("Units") or None, vendor=vendor, reader="posture TRC reader", first_frame=first_frame, notes=notes,
+        units=header.get("Units") or None, vendor=vendor, reader="posture TRC reader", first_frame=first_frame,
+        time_origin_s=time_origin_s, notes=notes,
         extras={"trc_header": header, "line_endings": "CRLF" if crlf else "LF"},
     )
 
@@ -199,6 +205,31 @@ def _check_rate_against_times(where: str, rate: float, times: list[str]) -> None
                            f"({1.0 / step:.6g} Hz). Fix DataRate in the header (line 3).")
 
 
+def _printed_step(text: str) -> float:
+    """The last printed digit's value of a number as written ('5.0000' -> 1e-4, '0' -> 1)."""
+    try:
+        exponent = Decimal(text).as_tuple().exponent
+    except InvalidOperation:
+        return 1.0
+    return 10.0 ** exponent if isinstance(exponent, int) else 1.0
+
+
+def _time_origin(times: list[str], first_frame: int, rate_hz: float) -> float:
+    """The file's clock at frame 0, s: the Time column's first value less ``first_frame / rate``, and 0 when
+    they agree to the column's printed precision (the frame numbers are then the clock; at most a quarter
+    frame is rounded away). A missing or unreadable Time column gives 0."""
+    try:
+        t0 = float(times[0])
+    except (IndexError, ValueError):
+        return 0.0
+    if not math.isfinite(t0):
+        return 0.0
+    origin = t0 - first_frame / rate_hz
+    step = min(_printed_step(t) for t in times[:10])  # "0" then "0.01": the first rows print their precision
+    tolerance = min(0.5 * step, 0.25 / rate_hz) + 1e-12 * max(1.0, abs(t0))
+    return 0.0 if abs(origin) <= tolerance else origin
+
+
 def _first_bad_cell(rows: list[list[str]]) -> tuple[int, int, str]:
     """(row, column, text) of the first data cell that is not a number (an empty cell is missing, not bad)."""
     for i, row in enumerate(rows):
@@ -228,9 +259,11 @@ def opensim_family(markerset: str) -> bool:
 
 
 def format_trc(name: str, labels: list[str] | tuple[str, ...], positions_mm: np.ndarray, rate_hz: float,
-               first_frame: int = 1) -> str:
+               first_frame: int = 1, time_s: np.ndarray | None = None) -> str:
     """The text of a TRC file (mm, tab-separated, ``NaN`` where missing).
 
+    ``first_frame`` is the first row's ``Frame#`` (1-based); ``time_s`` (T,) its ``Time`` column
+    (default ``(Frame# - 1) / rate``, the clock of the frame numbers).
     ``NaN`` rather than empty cells: OpenSim 4.6's TRC reader drops empty cells at the end of a row
     and then rejects the row.
     """
@@ -245,7 +278,9 @@ def format_trc(name: str, labels: list[str] | tuple[str, ...], positions_mm: np.
         "",
     ]
     values = positions_mm.reshape(n_frames, 3 * n_markers).tolist()
+    times = (first_frame - 1 + np.arange(n_frames)) / rate_hz if time_s is None else np.asarray(time_s, float)
+    times = times.tolist()
     for f, row in enumerate(values):  # plain % formatting: faster here than numpy or pandas writers
-        lines.append("\t".join([str(first_frame + f), f"{f / rate_hz:.8g}",
+        lines.append("\t".join([str(first_frame + f), f"{times[f]:.8g}",
                                 *["NaN" if v != v else "%.6f" % v for v in row]]))
     return "\n".join(lines) + "\n"

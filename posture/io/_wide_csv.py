@@ -75,4 +75,5 @@ def read_wide_csv(path: Path) -> RawCapture:
         raise CaptureError(f"{where}: {time_col} steps vary from {dt.min():.6g} to {dt.max():.6g} s; the rate must be "
                            "constant. Resample the data to a constant rate.")
     return RawCapture(format="csv", labels=list(markers), positions=positions, rate_hz=float(1.0 / np.median(dt)),
-                      units=units.pop() if units else None, vendor="wide CSV", reader="posture CSV reader")
+                      units=units.pop() if units else None, vendor="wide CSV", reader="posture CSV reader",
+                      time_origin_s=float(time[0]))  # no frame numbers: the time column is the clock

@@ -127,7 +127,8 @@ def read_capture(path: str | os.PathLike, *, units: str | None = None, up_axis: 
 
     Returns
     -------
-    Capture with ``metadata`` keys ``format``, ``vendor``, ``units_found``, ``units_used``,
+    Capture on the file's clock (``Capture.time_s``: a C3D's first frame / rate, a TRC's ``Time`` column,
+    a wide CSV's ``time_s``), with ``metadata`` keys ``format``, ``vendor``, ``units_found``, ``units_used``,
     ``units_overruled`` (the warning when the file's stated unit was replaced by the one its
     markers fit, None otherwise or when ``units`` was given), ``up_axis``,
     ``axis_conversion`` (text) and ``rotation`` (3x3, project = R @ file), ``original_labels``,
@@ -219,7 +220,8 @@ def read_capture(path: str | os.PathLike, *, units: str | None = None, up_axis: 
         **{k: v for k, v in raw.extras.items() if k != "model_outputs"},
     }
     return Capture(labels=tuple(labels), positions_m=positions, rate_hz=raw.rate_hz, source=path, notes=tuple(notes),
-                   filled=filled, metadata=metadata, first_frame=max(int(raw.first_frame), 0))
+                   filled=filled, metadata=metadata, first_frame=max(int(raw.first_frame), 0),
+                   time_origin_s=raw.time_origin_s)
 
 
 #: project frame -> OpenSim's (x forward, y up, z right): file = project @ OPENSIM_AXES
@@ -235,21 +237,41 @@ def write_trc(path: str | os.PathLike, capture: Capture, *, opensim_axes: bool =
     ``file_labels``: then each marker keeps the label of the file it was read from
     (``Capture.file_labels``), as a model exported with the capture's names expects. Read a z-up
     file back with ``read_capture(path, up_axis="z")`` to keep the axes exactly whatever the
-    markers are (a body is recognised without it).
+    markers are (a body is recognised without it). ``Frame#`` counts from ``capture.first_frame + 1`` and
+    ``Time`` is ``capture.time_s``, so a slice (``capture.frames(500, 900)``) keeps its frames and clock.
     """
     path = Path(path)
     positions = capture.positions_m @ OPENSIM_AXES if opensim_axes else capture.positions_m
     names = capture.file_labels if file_labels else {l: l for l in capture.labels}
     text = format_trc(path.name, [names[l] for l in capture.labels], positions * 1000.0, capture.rate_hz,
-                      first_frame=capture.first_frame + 1)
+                      first_frame=capture.first_frame + 1, time_s=capture.time_s)
     return write_text(path, text)
 
 
+#: the C3D header's first frame is a 16-bit count from 1
+_C3D_LAST_FIRST_FRAME = 65535
+
+
 def write_c3d(path: str | os.PathLike, capture: Capture) -> Path:
-    """Write ``capture`` as a float C3D (mm, z up, residual -1 where missing), atomically."""
+    """Write ``capture`` as a float C3D (mm, z up, residual -1 where missing), atomically.
+
+    A C3D's clock is its header's first frame / rate: a capture whose ``time_origin_s`` is a whole
+    number of frames has it added to the first frame (the file then starts at ``capture.time_s[0]``);
+    any other origin cannot be stored and is warned about (``CaptureWarning``).
+    """
     path = Path(path)
+    first = capture.first_frame
+    if capture.time_origin_s:
+        shift = round(capture.time_origin_s * capture.rate_hz)
+        if abs(shift - capture.time_origin_s * capture.rate_hz) < 1e-6 and 0 <= first + shift < _C3D_LAST_FIRST_FRAME:
+            first += shift
+        else:
+            warnings.warn(f"{path.name}: a C3D keeps time only as its first frame / rate; the capture's clock starts "
+                          f"at {capture.time_s[0]:.6g} s, not a whole frame from 1 to {_C3D_LAST_FIRST_FRAME} at "
+                          f"{capture.rate_hz:g} Hz, so the file starts at {first / capture.rate_hz:.6g} s. Write a TRC "
+                          "(write_trc) to keep the clock.", CaptureWarning, stacklevel=2)
     with atomic_path(path) as tmp:
-        write_c3d_file(tmp, list(capture.labels), capture.positions_m * 1000.0, capture.rate_hz, capture.first_frame)
+        write_c3d_file(tmp, list(capture.labels), capture.positions_m * 1000.0, capture.rate_hz, first)
     return path
 
 

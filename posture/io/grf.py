@@ -25,9 +25,10 @@ def read_grf(grf: str | os.PathLike | pd.DataFrame, *, rotation: np.ndarray | No
 
     Columns ``<p>vx, <p>vy, <p>vz`` (force, N), ``<p>px..`` (centre of pressure, m) and, when
     present, ``<p>mx..`` or ``<p'>torque_x..`` (free moment, N.m). A ``.c3d`` path gives its force
-    platforms (ezc3d: force on the body, centre of pressure, free moment; time 0 at the first
-    frame). ``rotation`` maps the file's axes to the lab (default ``OPENSIM_TO_LAB`` for a .mot,
-    the y-up OpenSim ground; identity for a C3D).
+    platforms (ezc3d: force on the body, centre of pressure, free moment) on the clock
+    ``read_capture`` gives its markers: its first frame at the header's first frame / rate (1.47 s
+    for a file starting at frame 148 at 100 Hz). ``rotation`` maps the file's axes to the lab
+    (default ``OPENSIM_TO_LAB`` for a .mot, the y-up OpenSim ground; identity for a C3D).
 
     Returns
     -------
@@ -97,4 +98,8 @@ def _read_c3d_plates(path: Path) -> tuple[np.ndarray, list[dict[str, np.ndarray]
         for k in ("force", "point", "moment"):
             p[k][~np.isfinite(p[k]).all(axis=1)] = 0.0
     n = plates[0]["force"].shape[0]
-    return np.arange(n) / rate, plates
+    first, point_rate = int(c3d["header"]["points"]["first_frame"]), float(c3d["header"]["points"]["frame_rate"])
+    per_frame = rate / point_rate if point_rate > 0 else 0.0
+    if per_frame >= 1 and per_frame == round(per_frame):  # whole samples per frame: the markers' times exactly
+        return (first * round(per_frame) + np.arange(n)) / rate, plates
+    return (first / point_rate if point_rate > 0 else 0.0) + np.arange(n) / rate, plates
