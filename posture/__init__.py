@@ -14,7 +14,8 @@ One trial
     process_trial(path, subject, out_dir=...)   all of the above in one call
 
 Many trials
-    read_manifest(csv), run_batch(trials, out_dir)   resumable, parallel, one folder per trial
+    read_manifest(csv or DataFrame) -> [Trial], run_batch(trials, out_dir, parquet=True)
+                                        resumable, parallel, one folder per trial; tidy Parquet tables
 
 Predict
     load_package(path), predict_posture(subject, package), prediction_result(prediction)
@@ -24,7 +25,10 @@ Modules for the rest: ``posture.io`` (capture files), ``posture.vibration`` (5-D
 diagnosis); the knowledge base is ``kb``, the viewer ``viewer``.
 
 Values: ``Subject`` (from ``skeletons``), ``Capture``, ``Motion``, ``TrialResult``; every error the
-project raises on purpose is a ``PostureError``.
+project raises on purpose is a ``PostureError``. What a trial's analysis finds that its user should
+know (held joints, frames not fitted, unbalanced contacts) is raised once as an ``AnalysisWarning``
+and kept in its summary's ``warnings``; a reader's guesses are ``posture.io.CaptureWarning``.
+``posture.__version__`` is the installed version.
 
 >>> import posture
 >>> from posture import Subject
@@ -44,6 +48,7 @@ from skeletons.lazy import lazy_exports
 _EXPORTS: dict[str, str] = {
     "Subject": "skeletons.types",
     "PostureError": "skeletons.errors",
+    "AnalysisWarning": "posture.process",
     "Capture": "posture.types",
     "Motion": "posture.types",
     "TrialResult": "posture.results",
@@ -55,6 +60,7 @@ _EXPORTS: dict[str, str] = {
     "process_trial": "posture.process",
     "read_manifest": "posture.batch",
     "run_batch": "posture.batch",
+    "Trial": "posture.batch",
     "load_package": "posture.package",
     "predict_posture": "posture.predict",
     "prediction_result": "posture.predict",
@@ -69,14 +75,29 @@ if TYPE_CHECKING:  # for editors and type checkers; at run time the names are la
     from skeletons.types import Subject
 
     from . import gap, io, vibration
-    from .batch import read_manifest, run_batch
+    from .batch import Trial, read_manifest, run_batch
     from .io import read_capture
     from .package import load_package
     from .predict import predict_posture, prediction_result
-    from .process import analyse_trial, process_trial
+    from .process import AnalysisWarning, analyse_trial, process_trial
     from .results import TrialResult, read_results, write_results
     from .scale import skeleton_for
     from .types import Capture, Motion
 
 
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, _SUBMODULES, namespace=globals())
+_lazy_getattr, __dir__ = lazy_exports(__name__, _EXPORTS, _SUBMODULES, namespace=globals())
+
+
+def __getattr__(name: str):
+    """The lazy names, and ``__version__`` from the installed metadata (read on first use: ``importlib.metadata``
+    costs a few milliseconds that ``import posture`` does not pay)."""
+    if name != "__version__":
+        return _lazy_getattr(name)
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        value = version(__name__)
+    except PackageNotFoundError:  # a source tree that was never installed
+        value = "0+unknown"
+    globals()["__version__"] = value
+    return value

@@ -69,7 +69,8 @@ def recorded_body_note(capture: Capture, stature_m: float, mass_kg: float) -> st
         return None
     return (f"{Path(_where(capture)).name} records the subject as {' and '.join(off)} (C3D PROCESSING:Bodymass, "
             "Height): the torques scale with the mass and the skeleton with the stature. If the file's values are "
-            "this subject's, pass them (--stature, --mass, or the manifest's columns).")
+            "this subject's, pass them (--stature, --mass, or the manifest's columns); from Python, "
+            f"Subject({h if h is not None else stature_m:g}, {m if m is not None else mass_kg:g}, ...).")
 
 
 def body_warnings(capture: Capture, subject) -> list[str]:
@@ -161,8 +162,8 @@ def check_capture(capture: Capture, skeleton: Skeleton) -> None:
         raise CaptureError(f"{_where(capture)}: {' '.join(problems)}")
 
 
-#: how to lift a contradicted unit: the capture's own --units
-UNITS_FIX = "Pass --units to confirm the unit, or correct the file's header."
+#: how to lift a contradicted unit: the capture's own --units (``units=`` of ``process_trial`` and ``read_capture``)
+UNITS_FIX = "Pass --units (units= from Python) to confirm the unit, or correct the file's header."
 
 
 def check_stated_units(capture: Capture, *, what: str = "no result is computed", fix: str = UNITS_FIX) -> None:

@@ -4,16 +4,27 @@
 ``posture.results.TrialResult``; ``process_trial`` composes the steps a user runs: read the
 capture, build the subject's skeleton (``posture.scale.skeleton_for``), analyse, write the results
 folder (``posture.results.write_results``).
+
+What the analysis finds that the user should know (held joints, frames not fitted, contacts left
+unbalanced) is in summary.json's ``warnings`` and, for a script, raised once each as an
+``AnalysisWarning`` (the reader's notes, "capture: ...", are not warnings: they stay in the summary).
+Both run with one BLAS thread (``threadpoolctl``): the contacts' many small least-squares solves
+are 2-3 times slower with more (the batch's workers run so too).
 """
 from __future__ import annotations
 
+import contextvars
+import dataclasses
+import functools
 import os
 import time
+import warnings
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
+from threadpoolctl import threadpool_limits
 
 from skeletons.errors import CaptureError
 from skeletons.skeleton import Skeleton
@@ -30,10 +41,31 @@ from .results import (SCHEMA, SUBJECTS_FOLDER, MarkerTrack, TrialResult, check_o
 from .seated import body_cues, seated_mask, seated_on_plates, seated_stats, summarised_columns
 from .types import Capture, Motion
 
-__all__ = ["analyse_trial", "process_trial", "process_manifest_trial", "existing_file", "warm_up"]
+__all__ = ["analyse_trial", "process_trial", "process_manifest_trial", "existing_file", "warm_up", "AnalysisWarning",
+           "analysis_warnings", "NOTE_PREFIX"]
 
 #: base wrench left unbalanced by the contacts, fraction of body weight, above which a frame is reported
 UNBALANCED_FRACTION = 0.05
+#: how the reader's notes (what it did: "y-up->z-up") begin in summary.json's ``warnings``; they are not warnings
+NOTE_PREFIX = "capture: "
+
+
+class AnalysisWarning(UserWarning):
+    """What the analysis of a trial found that its user should know (held joints, frames not fitted, contacts left
+    unbalanced): the lines of summary.json's ``warnings`` but the reader's notes, each raised once by
+    ``analyse_trial`` and ``process_trial``, prefixed with the trial's name. ``warnings.simplefilter("ignore",
+    posture.AnalysisWarning)`` silences them; the summary keeps them."""
+
+
+def analysis_warnings(summary: Mapping[str, Any]) -> list[str]:
+    """summary.json's ``warnings`` without the reader's notes (``NOTE_PREFIX``)."""
+    return [w for w in summary.get("warnings") or () if not str(w).startswith(NOTE_PREFIX)]
+
+
+def _warn(summary: Mapping[str, Any], stacklevel: int) -> None:
+    """Raise each analysis warning once, as an ``AnalysisWarning`` at the caller's ``stacklevel``."""
+    for line in analysis_warnings(summary):
+        warnings.warn(f"{summary.get('trial')}: {line}", AnalysisWarning, stacklevel=stacklevel + 1)
 
 
 def existing_file(path: str | os.PathLike | None, what: str) -> Path | None:
@@ -88,8 +120,8 @@ def _warnings(capture: Capture, motion: Motion, contacts: pd.DataFrame, mass_kg:
     if bad:
         out.append(f"inverse kinematics did not converge on {bad} of {int(fitted.sum())} frames with markers.")
     if not fitted.all():
-        out.append(f"{int((~fitted).sum())} of {motion.n_frames} frames have fewer than 3 markers: not fitted "
-                   "(they repeat the last fitted posture).")
+        out.append(f"{int((~fitted).sum())} of {motion.n_frames} frames have fewer than 3 markers: not fitted; their "
+                   "angles and torques are NaN (q.npy and coordinates.mot repeat the last fitted posture there).")
     out += [f"fit: {w}" for w in motion.warnings]
     weight = mass_kg * 9.81
     residual = contacts["residual_n"].to_numpy(float)
@@ -98,7 +130,7 @@ def _warnings(capture: Capture, motion: Motion, contacts: pd.DataFrame, mass_kg:
         out.append(f"contacts leave more than {UNBALANCED_FRACTION:.0%} of body weight unbalanced on {unbalanced} of "
                    f"{residual.size} frames (median {np.median(residual):.1f} N; contacts.csv residual_n): "
                    "the supports (or measured forces) and the model's dynamics disagree there.")
-    out += [f"capture: {n}" for n in capture.notes]
+    out += [f"{NOTE_PREFIX}{n}" for n in capture.notes]
     return out
 
 
@@ -173,7 +205,9 @@ def _grf_span(t_grf: np.ndarray, time_s: np.ndarray) -> dict[str, float]:
     """How the force plates' recording covers the capture (``posture.quality.assess``'s ``grf_span``)."""
     return {"grf_s": float(np.ptp(t_grf)) if t_grf.size else 0.0,
             "capture_s": float(np.ptp(time_s)) if time_s.size else 0.0,
-            "coverage": float(_recorded(t_grf, time_s).mean()) if time_s.size else 0.0}
+            "coverage": float(_recorded(t_grf, time_s).mean()) if time_s.size else 0.0,
+            # a capture that starts after the plates began was cut from a longer recording (its clock says so)
+            "capture_start_s": float(time_s[0] - t_grf.min()) if time_s.size and t_grf.size else 0.0}
 
 
 def _check_seated(seated: object) -> None:
@@ -218,6 +252,44 @@ def _marker_errors(r: np.ndarray, seated: np.ndarray) -> dict[str, float | None]
             "marker_max_seated_m": float(rs.max()) if rs.size else None}
 
 
+def _unfitted_to_nan(table: pd.DataFrame, fitted: np.ndarray, columns: Sequence[str]) -> pd.DataFrame:
+    """``table`` with NaN in ``columns`` on the frames the fit could not solve (``Motion.fitted`` False): they hold
+    the last fitted posture, which no marker measured (a walkthrough: the knee constant at 91.33 deg over 50 frames
+    without markers, non-zero torques, no flag), as a held joint's angles and torques are NaN."""
+    unfitted = ~np.asarray(fitted, bool)
+    if unfitted.any():
+        table.loc[unfitted, list(columns)] = np.nan
+    return table
+
+
+def _check_analysis_inputs(capture: object, skeleton: object, static: object) -> None:
+    """One-line TypeErrors for what a script may pass by mistake (a walkthrough: a path gave "'str' object has no
+    attribute 'positions_m'", a Subject "'Subject' object has no attribute 'subject'")."""
+    if static is not None and not isinstance(static, Capture):
+        raise TypeError(f"analyse_trial's static takes a Capture, not a {type(static).__name__}: pass "
+                        "static=posture.read_capture(static_path).")
+    if isinstance(capture, (str, os.PathLike)):
+        raise TypeError(f"analyse_trial takes a Capture, not the path {str(capture)!r}: read it with "
+                        "posture.read_capture(path), or process the file with posture.process_trial(path, subject, "
+                        "out_dir=...).")
+    if not isinstance(capture, Capture):
+        raise TypeError(f"analyse_trial takes a Capture (posture.read_capture(path)), not a {type(capture).__name__}.")
+    if isinstance(skeleton, Subject):
+        raise TypeError("analyse_trial takes the subject's Skeleton, not a Subject: pass posture.skeleton_for(subject) "
+                        "(with static= the subject's static trial).")
+    if not isinstance(skeleton, Skeleton):
+        raise TypeError(f"analyse_trial takes a Skeleton (posture.skeleton_for(subject)), not a {type(skeleton).__name__}.")
+
+
+def _static_unknown(skeleton: Skeleton) -> list[str]:
+    """A warning for a skeleton scaled on a static trial that ``analyse_trial`` was not given and does not know."""
+    if not any(abs(f - 1.0) > 1e-9 for f in skeleton.scale.values()):
+        return []
+    return ["the skeleton was scaled on a static trial that was not given (static=): the check that the static trial "
+            "is this subject's (posture.static_match) was skipped. Pass static=posture.read_capture(static_path), "
+            "or build the skeleton with posture.skeleton_for(subject, static=static_path)."]
+
+
 def analyse_trial(capture: Capture, skeleton: Skeleton, *, grf: str | os.PathLike | None = None,
                   seated: str | np.ndarray | None = None, reference_seat: str | os.PathLike | None = None,
                   task: str | None = None, cutoff_hz: float | None = DEFAULT_CUTOFF_HZ, wheel: bool = False,
@@ -230,8 +302,6 @@ def analyse_trial(capture: Capture, skeleton: Skeleton, *, grf: str | os.PathLik
     capture : the trial's markers (``posture.io.read_capture``).
     skeleton : the subject's skeleton (``posture.scale.skeleton_for``).
     grf : measured ground reaction forces (OpenSim GRF .mot or C3D); otherwise the feet are estimated.
-    name : the trial's name in summary.json (a batch gives the manifest's ``trial`` or its folder's name);
-        default the capture file's stem.
         The seated frames are then those where the plates leave weight to the seat (``posture.seated``).
     seated : None or "auto" detects the seated frames (the plates with ``grf``, else the body:
         ``posture.seated``); "all" declares every frame seated (legs not measured: a wheelchair,
@@ -246,19 +316,28 @@ def analyse_trial(capture: Capture, skeleton: Skeleton, *, grf: str | os.PathLik
         seat, backrest, floor and wheel come from it (the capture must be in the vehicle frame);
         without it they are estimated from the capture (``posture.seat``; seat.json says how).
     gate : the quality gate's limits (``posture.quality.GateCriteria``; default the bundled table).
-    static : the static trial the skeleton was personalised on, if any: the gate checks that its markers
-        are this capture's subject's (``posture.static_match``).
+    name : the trial's name in summary.json (a batch gives the manifest's ``trial`` or its folder's name);
+        default the capture file's stem.
+    static : the static trial the skeleton was personalised on: the gate checks that its markers are
+        this capture's subject's (``posture.static_match``); default the one ``skeleton_for(subject,
+        static=...)`` personalised ``skeleton`` on (``posture.scale.static_trial``).
 
     Returns
     -------
     TrialResult with every table, ``q``, the markers and the summary (keys of docs/results.md;
-    ``status`` and ``status_reasons`` from ``posture.quality.assess``; ``static`` is None: the
-    caller that personalised the skeleton records it, as ``process_trial`` does).
+    ``status`` and ``status_reasons`` from ``posture.quality.assess``; ``static`` the static trial's
+    file and sha256, ``process_trial`` adds whether its personalisation was reused). Frames the fit
+    could not solve (fewer than 3 markers) have NaN angles and torques.
 
     Raises
     ------
+    TypeError : ``capture`` is not a Capture (a path: ``process_trial``), ``skeleton`` not a Skeleton.
     CaptureError, FitError : the capture does not fit the body (``posture.plausibility``), the GRF
         file is unusable, the fit fails.
+
+    Warns
+    -----
+    AnalysisWarning : once per line of the summary's ``warnings`` but the reader's notes.
 
     Examples
     --------
@@ -268,6 +347,39 @@ def analyse_trial(capture: Capture, skeleton: Skeleton, *, grf: str | os.PathLik
     >>> result.angles.shape, result.summary["comfort"]["rula_grand_score"]  # doctest: +SKIP
     ((315, 22), 3)
     """
+    _check_analysis_inputs(capture, skeleton, static)
+    unknown = []
+    if static is None:
+        from .scale import static_trial
+
+        static = static_trial(skeleton)
+        unknown = _static_unknown(skeleton) if static is None else []
+    result = _analyse_trial(capture, skeleton, grf=grf, seated=seated, reference_seat=reference_seat, task=task,
+                            cutoff_hz=cutoff_hz, wheel=wheel, comfort_source=comfort_source, package=package, gate=gate,
+                            name=name, static=static)
+    if unknown:
+        result = result.with_summary(warnings=result.summary["warnings"] + unknown)
+    _warn(result.summary, stacklevel=2)
+    return result
+
+
+def _one_thread(func):
+    """``func`` run under ``threadpool_limits(1)``, as ``run_batch`` runs its trials: the contacts' many small least
+    squares (``posture.contacts``) are 2-3 times slower with more BLAS threads (a walkthrough: STS1's analysis took
+    4.0 s with one, 4-11 s with the default). The pools are looked up at each call (``threadpool_limits.wrap`` looks
+    them up once, when the module is imported, and misses a library loaded later)."""
+    @functools.wraps(func)
+    def limited(*args: Any, **kwargs: Any) -> Any:
+        with threadpool_limits(limits=1):
+            return func(*args, **kwargs)
+
+    return limited
+
+
+@_one_thread
+def _analyse_trial(capture: Capture, skeleton: Skeleton, *, grf, seated, reference_seat, task, cutoff_hz, wheel,
+                   comfort_source, package, gate, name, static) -> TrialResult:
+    """``analyse_trial`` without the checks of its arguments and without raising its warnings."""
     from .angles import joint_angles
     from .comfort import comfort_summary, comfort_table
     from .fit import fit
@@ -291,10 +403,16 @@ def analyse_trial(capture: Capture, skeleton: Skeleton, *, grf: str | os.PathLik
     angles.insert(1, "seated", mask.astype(int))
     if package is not None and not isinstance(package, Package):
         package = load_package(package)
-    seat = estimate_seat(skeleton, motion.q, mask, trunk_inclination_deg=angles["trunk_inclination_deg"].to_numpy(float),
+    trunk_deg = np.array(angles["trunk_inclination_deg"], dtype=float)  # a copy: the table's unfitted frames become NaN
+    seat = estimate_seat(skeleton, motion.q, mask, trunk_inclination_deg=trunk_deg,
                          held_joints=motion.held_joints, package=package, wheel=wheel)
     torques, contacts = joint_torques(skeleton, motion, grf=measured, cutoff_hz=cutoff_hz, seated=mask,
                                       wheel=wheel, seat=seat)
+    # the seated frames, the seat and the gate's plausibility of the body (its trunk, its torques) come from every
+    # frame's posture, as before; the tables and their medians from the fitted frames
+    torque_p99 = _torque_p99(torques, skeleton.subject.mass_kg)
+    angles = _unfitted_to_nan(angles, motion.fitted, ANGLE_COLUMNS)
+    torques = _unfitted_to_nan(torques, motion.fitted, [c for c in torques.columns if c != "time_s"])
     angle_med, angle_rng = seated_stats(angles, mask, ANGLE_COLUMNS)
     angles_deg = {name: angle_med[col] for name, col in zip(ANGLE_NAMES, ANGLE_COLUMNS)}
     torque_med, _ = seated_stats(torques, mask, summarised_columns(torques))
@@ -306,12 +424,12 @@ def analyse_trial(capture: Capture, skeleton: Skeleton, *, grf: str | os.PathLik
                      up_guessed=up_axis_guessed(capture.metadata, capture.notes),
                      units_overruled=capture.metadata.get("units_overruled"),
                      grf_span=None if measured is None else _grf_span(measured[0], motion.time_s),
-                     trunk_inclination_deg=angles["trunk_inclination_deg"].to_numpy(float),
-                     torque_p99_nm_per_kg=_torque_p99(torques, skeleton.subject.mass_kg),
+                     trunk_inclination_deg=trunk_deg, torque_p99_nm_per_kg=torque_p99,
                      landmark_shift_m=_landmark_shift(skeleton, motion),
                      static_distance_change=_static_change(static, capture), **_gaps(capture),
                      contacts=contacts, weight_n=skeleton.subject.mass_kg * 9.81, criteria=gate)
     source = Path(capture.source) if capture.source is not None else Path("capture")
+    static_source = None if static is None or static.source is None else Path(static.source)
     summary = {
         "schema": SCHEMA,
         "trial": name or source.stem,
@@ -320,7 +438,7 @@ def analyse_trial(capture: Capture, skeleton: Skeleton, *, grf: str | os.PathLik
         "capture": {**(file_block(source) if capture.source is not None else {"file": None, "sha256": None}),
                     "format": capture.metadata.get("format", source.suffix.lstrip(".").lower()),
                     "rate_hz": capture.rate_hz, "markers": capture.n_markers},
-        "static": None,
+        "static": dict(file_block(static_source)) if static_source is not None and static_source.is_file() else None,
         "grf": file_block(grf),
         "task": task or None,
         "frames": motion.n_frames,
@@ -346,6 +464,7 @@ def analyse_trial(capture: Capture, skeleton: Skeleton, *, grf: str | os.PathLik
                      + list(seat.notes)
                      + _lean_note(angles["trunk_inclination_deg"].to_numpy(float), mask,
                                   found=seated_source in ("force plates", "kinematics"))),
+        "girdle": skeleton.has_girdle,
     }
     return TrialResult(summary=summary, angles=angles, torques=torques, contacts=contacts,
                        residuals=residuals_table(motion), coordinates=coordinates_table(skeleton, motion),
@@ -354,6 +473,15 @@ def analyse_trial(capture: Capture, skeleton: Skeleton, *, grf: str | os.PathLik
                        skeleton=with_markers(skeleton, motion.marker_offsets))
 
 
+#: ``Subject``'s default name: ``process_trial`` names such a subject after the capture, as ``posture process`` does
+_UNNAMED = next(f.default for f in dataclasses.fields(Subject) if f.name == "name")
+#: set while the batch's trial function runs ``process_trial`` (``process_manifest_trial``): a manifest's row keeps its
+#: subject's name ("subject" for a row without one) and raises no ``AnalysisWarning`` (the batch prints none; its
+#: table and each summary keep them). A context variable, so each thread and task of a batch has its own.
+_MANIFEST_ROW: contextvars.ContextVar[bool] = contextvars.ContextVar("posture_manifest_row", default=False)
+
+
+@_one_thread  # the personalisation's small solves too
 def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: str | os.PathLike | None = None,
                   grf: str | os.PathLike | None = None, out_dir: str | os.PathLike,
                   cutoff_hz: float | None = DEFAULT_CUTOFF_HZ, wheel: bool = False,
@@ -369,14 +497,20 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
 
     Every input is checked before anything is written, and the new folder is written beside the
     old one and swapped in only when complete (``posture.results.write_results``): a missing,
-    moved or empty capture never costs a finished result.
+    moved or empty capture never costs a finished result, and a folder holding another capture's
+    results is refused when the results would replace them, as ``posture process --out`` refuses it
+    (remove it first to replace it; a failed result lands beside a finished one, as for a rerun).
 
     Parameters
     ----------
     capture_path : C3D or TRC file of the trial.
-    subject : who was measured.
+    subject : who was measured. A subject left with ``Subject``'s default name ("subject") is named
+        after the capture's stem, as ``posture process`` names it (a knowledge base lists subjects by
+        name); its personalisation in ``subjects_dir`` is kept under the name given.
     static : static trial of the same subject, to personalise the skeleton (``posture.scale``).
-    out_dir : the trial's results folder (created; a file there is an error).
+    out_dir : the trial's results folder (created; a file there is an error, and so is a folder
+        holding another capture's results, a batch's folder or files of the results' names that
+        posture did not write: ``posture.results.write_results``).
     up_axis : the captures' up axis ('y', '+z', ...) when the reader's guess is wrong (it warns).
     forward_axis : the capture's axis the subject faces ('-x', 'z', ...) when the reader cannot find it (no ASIS/PSIS
         markers and no walking: it keeps the file's +x). Only the motion's axes need it: the static trial's
@@ -407,17 +541,29 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
 
     Raises
     ------
+    TypeError : ``subject`` is not a ``Subject``, or ``capture_path`` is a ``Capture`` (``analyse_trial``).
     CaptureError, FitError, SkeletonError : a file is missing or unusable, the fit fails.
-    PostureError : ``out_dir`` is a file, or the gate table is unusable.
+    PostureError : ``out_dir`` is a file or holds what this trial would replace, or the gate table is unusable.
+
+    Warns
+    -----
+    AnalysisWarning : as ``analyse_trial``.
 
     Examples
     --------
     >>> from posture import Subject, process_trial
-    >>> s = process_trial("STS1.trc", Subject(1.68, 62.6, "female"), static="static1.trc",
+    >>> s = process_trial("STS1.trc", Subject(1.68, 62.6, "female"), static="static1.trc", grf="STS1_grf.mot",
     ...                   out_dir="results/STS1")  # doctest: +SKIP
-    >>> s["seated_frames"], s["files"][-1]  # doctest: +SKIP
-    (803, 'summary.json')
+    >>> s["subject"]["name"], s["seated_frames"], s["files"][-1]  # doctest: +SKIP
+    ('STS1', 549, 'summary.json')
     """
+    if isinstance(capture_path, Capture):
+        raise TypeError("process_trial takes the capture's path; for a Capture already read, use "
+                        "posture.analyse_trial(capture, posture.skeleton_for(subject, static=...)), then "
+                        "posture.write_results(result, out_dir).")
+    from .scale import check_subject
+
+    check_subject(subject, "process_trial")
     from .io import read_capture
     from .scale import acromion_moves, needs_girdle, personalisation_cache, skeleton_for
 
@@ -448,7 +594,7 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
         girdle = True  # the motion shows the shoulder girdle moving, whatever the static trial shows
     elif girdle is None and static is None:  # no static trial to decide from: the motion's markers decide
         girdle = needs_girdle(capture.labels)
-    static_block = file_block(static)
+    static_block = None if static is None else dict(file_block(static))  # a copy: file_block's are cached
     if static_block is not None:
         cache = personalisation_cache(subject, static_block["sha256"], subjects_dir, girdle=girdle)
         static_block["personalisation"] = "reused" if cache is not None and cache.is_file() else "fitted"
@@ -456,6 +602,9 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
     static_capture = None if static is None else read_capture(static, up_axis=up_axis)
     skeleton = skeleton_for(subject, static=static, up_axis=up_axis, cache_dir=subjects_dir, girdle=girdle,
                             static_capture=static_capture)
+    in_batch = _MANIFEST_ROW.get()
+    if not in_batch and subject.name == _UNNAMED:  # after the cache's lookup, which keeps the name given
+        skeleton = dataclasses.replace(skeleton, subject=dataclasses.replace(subject, name=capture_path.stem))
     hips_block = None
     if hips_from:
         from .hip_centres import locate_on_files
@@ -471,12 +620,15 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
         skeleton = apply_inertia(skeleton, calibration, where=str(inertia))
         inertia_block = {**file_block(inertia), "mass_kg": calibration.mass_kg, "table_mass_kg": calibration.table_mass_kg,
                          "segments": calibration.segments}  # the skeleton's masses, for posture.results to rebuild it
-    result = analyse_trial(capture, skeleton, grf=grf, seated=seated, reference_seat=reference_seat, task=task,
-                           cutoff_hz=cutoff_hz, wheel=wheel, comfort_source=comfort_source, package=package,
-                           gate=criteria, name=name, static=static_capture)
+    result = _analyse_trial(capture, skeleton, grf=grf, seated=seated, reference_seat=reference_seat, task=task,
+                            cutoff_hz=cutoff_hz, wheel=wheel, comfort_source=comfort_source, package=package,
+                            gate=criteria, name=name, static=static_capture)
     result = result.with_summary(static=static_block, girdle=skeleton.has_girdle, inertia=inertia_block, hips=hips_block,
                                  runtime_s=round(time.perf_counter() - t0, 3))
-    return write_results(result, out_dir)
+    summary = write_results(result, out_dir)
+    if not in_batch:  # the batch keeps the summaries' warnings in its table and prints none
+        _warn(summary, stacklevel=3)  # past process_trial and its thread limit (_one_thread)
+    return summary
 
 
 def warm_up() -> None:
@@ -507,5 +659,9 @@ def process_manifest_trial(trial, trial_dir: str | os.PathLike, **options: Any) 
                "up_axis": trial.up_axis or None, "forward_axis": trial.forward_axis or None, "units": trial.units or None,
                "seated": trial.seated or "auto",
                "girdle": GIRDLE_CHOICES[trial.girdle], **options}
-    return process_trial(trial.capture, trial.subject, static=trial.static, grf=trial.grf, inertia=trial.inertia,
-                         hips_from=trial.hips_from, out_dir=trial_dir, name=trial.name, **options)
+    row = _MANIFEST_ROW.set(True)  # the manifest's names, no AnalysisWarning
+    try:
+        return process_trial(trial.capture, trial.subject, static=trial.static, grf=trial.grf, inertia=trial.inertia,
+                             hips_from=trial.hips_from, out_dir=trial_dir, name=trial.name, **options)
+    finally:
+        _MANIFEST_ROW.reset(row)

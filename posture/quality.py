@@ -273,7 +273,8 @@ def assess(*, marker_rms_m: float, marker_max_m: float, converged: np.ndarray, h
         weights (None: not computed), for a caller without the contacts table: with ``contacts`` (a ``residual_n``
         column) and ``weight_n`` it is derived from them, and one given beside them must agree with it.
     grf_span : measured force plates: ``grf_s`` (their recording's length), ``capture_s`` and
-        ``coverage`` (share of the capture's frames inside the recording); None without plates.
+        ``coverage`` (share of the capture's frames inside the recording), ``capture_start_s`` (the capture's first
+        time after the plates' first: a cut of a longer recording past ``CUT_CAPTURE_START_S``); None without plates.
     trunk_inclination_deg : (T,) the trunk's inclination from the vertical (angles.csv), or None.
     torque_p99_nm_per_kg : 99th percentile over the frames of the largest joint torque, per kg of
         body mass, or None.
@@ -344,7 +345,7 @@ def assess(*, marker_rms_m: float, marker_max_m: float, converged: np.ndarray, h
                + (f"; {missing_share:.0%} of the capture's samples are missing" if missing_share is not None else "")
                + "): fill the gaps in the capture software, or cut the trial to the frames that have its markers.")
         poor.append(f"{unfitted} of {total} frames ({unfitted / total:.0%}; limit {c.unfitted_poor_share:.0%}) have too "
-                    f"few of the skeleton's markers to be fitted: they repeat the last fitted posture. {why}")
+                    f"few of the skeleton's markers to be fitted: their angles and torques are NaN. {why}")
     n = converged.size
     bad = int((~converged).sum())
     share = bad / n if n else 0.0
@@ -517,6 +518,10 @@ def _unbalanced_reasons(unbalanced_bw: float | None, plates: _PlateLoads | None,
                        f"body's motion disagree. Check {check}."]
 
 
+#: a capture starting this long after its plates began is a cut of a longer recording (``_grf_reasons``), s
+CUT_CAPTURE_START_S = 1.0
+
+
 def _grf_reasons(span: Mapping[str, float], c: GateCriteria) -> list[str]:
     """Force plates that do not cover the capture, or last much longer than it (another trial's file)."""
     out = []
@@ -525,7 +530,10 @@ def _grf_reasons(span: Mapping[str, float], c: GateCriteria) -> list[str]:
         out.append(f"the force plates cover {coverage:.0%} of the capture ({grf_s:.2f} s recorded for a {capture_s:.2f} s "
                    f"capture; limit {c.grf_coverage_poor_share:.0%}): outside it the feet carry no measured load. Check "
                    "that the GRF file is whole and belongs to this trial.")
-    if c.grf_duration_ratio_poor > 0 and capture_s > 0 and grf_s > c.grf_duration_ratio_poor * capture_s + 1.0:
+    # a capture cut from a longer recording (it starts a second or more after the plates began, on its own
+    # clock) is shorter than its plates by nature
+    cut = float(span.get("capture_start_s", 0.0)) >= CUT_CAPTURE_START_S
+    if not cut and c.grf_duration_ratio_poor > 0 and capture_s > 0 and grf_s > c.grf_duration_ratio_poor * capture_s + 1.0:
         out.append(f"the force plates recorded {grf_s:.1f} s for a {capture_s:.1f} s capture (more than "
                    f"{c.grf_duration_ratio_poor:g} x + 1 s): check that the GRF file belongs to this trial "
                    "(gate criterion grf_duration_ratio_poor, 0 to turn this off).")

@@ -254,9 +254,15 @@ def write_results(result: TrialResult, out_dir: str | os.PathLike) -> dict[str, 
     hash of every other file written) marks the trial finished. The skeleton is saved as
     personalisation.json when it was personalised (``Skeleton.personalised``).
 
+    A rerun of the same capture (or prediction) replaces its folder; a folder holding another
+    capture's results, a batch's folder or files of the results' names that posture did not write is
+    refused, as ``posture process --out`` refuses it (``refuse_another_trial``): to replace them on
+    purpose, remove that folder first. A failed result that lands beside a finished one
+    (``written_to``) replaces nothing there, and is written.
+
     Raises
     ------
-    PostureError : ``out_dir`` is a file.
+    PostureError : ``out_dir`` is a file, or holds what this result would replace (above).
 
     Examples
     --------
@@ -274,6 +280,7 @@ def write_results(result: TrialResult, out_dir: str | os.PathLike) -> dict[str, 
     """
     from .scale import save_personalisation
 
+    _refuse_to_replace(result, out_dir)
     with staged_folder(out_dir) as out:
         written = []
         if result.skeleton is not None and result.skeleton.personalised:
@@ -289,6 +296,26 @@ def write_results(result: TrialResult, out_dir: str | os.PathLike) -> dict[str, 
         summary = {**summary, "files_sha256": {name: file_sha256(out / name) for name in written}, **tail}
         write_json(out / SUMMARY, summary)
     return summary
+
+
+#: how the library's refusals end (``posture process`` says "--out"; a script names the argument)
+_API_FIX = "Give another out_dir, or remove that folder first."
+
+
+def _refuse_to_replace(result: TrialResult, out_dir: str | os.PathLike) -> None:
+    """``refuse_another_trial`` for the result's own capture (its summary's ``capture`` block), or, without one, for a
+    prediction of its subject and trial (a walkthrough: a script's loop over subjects who each had an ``STS1.trc``
+    wrote each over the last, without a word, where ``posture process`` refuses)."""
+    summary = result.summary or {}
+    if written_to(out_dir, summary.get("status")) != Path(out_dir):  # kept: the failed result goes beside it
+        return
+    capture = summary.get("capture") if isinstance(summary.get("capture"), dict) else {}
+    if capture.get("file"):
+        refuse_another_trial(out_dir, capture=capture["file"], capture_sha256=capture.get("sha256"),
+                             label="out_dir ", fix=_API_FIX)
+    else:
+        refuse_another_trial(out_dir, capture=None, subject=result.subject, trial=summary.get("trial"),
+                             label="out_dir ", fix=_API_FIX)
 
 
 # -- folders replaced whole -----------------------------------------------------------------------------
@@ -482,7 +509,7 @@ def _why(exc: Exception) -> str:
 
 
 def read_results(folder: str | os.PathLike, *, fields: Iterable[str] | None = None) -> TrialResult:
-    """Read a results folder; never raises for a missing or damaged file, records it instead.
+    """Read a results folder; never raises for a missing or damaged file in it, records it instead.
 
     Parameters
     ----------
@@ -491,18 +518,26 @@ def read_results(folder: str | os.PathLike, *, fields: Iterable[str] | None = No
         reads ``("summary", "comfort")``, not the markers. ``skeleton`` is rebuilt from
         personalisation.json when there is one, else from the summary's subject.
 
+    Raises
+    ------
+    PostureError : ``folder`` does not exist, is a file, or is a batch's folder (a folder of trial
+        folders: read each of ``find_results(folder)``). A folder that exists is read whatever it lacks.
+
     Examples
     --------
     >>> from posture import read_results
     >>> trial = read_results("results/STS1")  # doctest: +SKIP
     >>> trial.summary["angles_seated_median_deg"]["knee_l"], trial.q.shape  # doctest: +SKIP
-    (96.1, (1399, 42))
+    (83.5, (1399, 42))
+    >>> from posture.results import find_results
+    >>> trials = [read_results(f) for f in find_results("batch_out")]  # a batch's folder: one per trial  # doctest: +SKIP
     """
     folder = Path(folder)
     wanted = set(FIELDS if fields is None else fields)
     unknown = wanted - set(FIELDS)
     if unknown:
         raise ValueError(f"read_results: unknown field(s) {', '.join(sorted(unknown))}; use {', '.join(FIELDS)}.")
+    _check_trial_folder(folder)
     values: dict[str, Any] = {}
     missing, unreadable = [], {}
     for name, (attr, _) in FILES.items():
@@ -527,6 +562,26 @@ def read_results(folder: str | os.PathLike, *, fields: Iterable[str] | None = No
     if isinstance(written, list):  # a file this result never had (a prediction has no residuals) is not missing
         missing = [name for name in missing if name in written]
     return TrialResult(**values, folder=folder, missing=tuple(missing), unreadable=unreadable)
+
+
+def _check_trial_folder(folder: Path) -> None:
+    """A one-line PostureError when ``folder`` is no trial's folder at all: missing, a file, or a batch's folder
+    (a walkthrough: each gave an empty result with ten 'x.csv is missing' lines, which a typo'd path does not deserve)."""
+    if not folder.exists():
+        raise PostureError(f"{folder}: no such results folder. Check the path (posture process --out, or the "
+                           f"out_dir given to process_trial or write_results).")
+    if not folder.is_dir():
+        hint = f"give its folder, {folder.parent}" if folder.name in FILES or folder.name == PERSONALISATION else \
+            "give the folder a trial's results were written to"
+        raise PostureError(f"{folder}: is a file, not a results folder; {hint}.")
+    if is_results_folder(folder):
+        return
+    trials = find_results(folder)
+    if trials or (folder / BATCH_SUMMARY).is_file():
+        shown = ", ".join(p.name for p in trials[:3]) + (f" and {len(trials) - 3} more" if len(trials) > 3 else "")
+        raise PostureError(f"{folder}: is a batch's folder ({f'trial folders {shown}' if trials else BATCH_SUMMARY}), "
+                           "not one trial's. Read each trial's: [read_results(f) for f in "
+                           f"posture.results.find_results({str(folder)!r})].")
 
 
 def _fitted_skeleton(folder: Path, summary: dict[str, Any] | None, unreadable: dict[str, str]) -> Skeleton | None:
@@ -588,7 +643,7 @@ def is_results_folder(path: str | os.PathLike) -> bool:
 def refuse_another_trial(out_dir: str | os.PathLike, *, capture: str | os.PathLike | None,
                          label: str = "--out ", fix: str = "Give another --out, or remove that folder first.",
                          recorded_only: bool = False, subject: Subject | None = None,
-                         trial: str | None = None) -> None:
+                         trial: str | None = None, capture_sha256: str | None = None) -> None:
     """A one-line PostureError when writing one trial's results into ``out_dir`` would replace
     something else (walkthroughs lost a processed trial, a user's own angles.csv and another body's
     prediction to '--out' without a word):
@@ -604,7 +659,8 @@ def refuse_another_trial(out_dir: str | os.PathLike, *, capture: str | os.PathLi
     A rerun of the same capture or prediction, an empty folder and one of other files only are not refused. ``label`` leads the
     message (a batch row names its manifest row), ``fix`` ends it. ``recorded_only`` (``posture
     batch``, whose trial function may be anyone's, and whose trial folder with its summary lost is a
-    damaged result that ``--resume`` redoes) refuses only a summary that records another capture file."""
+    damaged result that ``--resume`` redoes) refuses only a summary that records another capture file.
+    ``capture_sha256``: the capture's hash when it is known (a result's summary records it; the file need not exist)."""
     folder = Path(out_dir)
     if not folder.is_dir():
         return
@@ -631,7 +687,8 @@ def refuse_another_trial(out_dir: str | os.PathLike, *, capture: str | os.PathLi
     elif old_file is None:
         same = recorded_only
     else:
-        same = Path(old_file).resolve() == Path(capture).resolve() or (old_sha is not None and old_sha == file_sha256(capture))
+        same = Path(old_file).resolve() == Path(capture).resolve() or (
+            old_sha is not None and old_sha == (capture_sha256 or file_sha256(capture)))
     if not same:
         if old_file:
             what = f"trial {old.get('trial') or folder.name}, capture {old_file}"

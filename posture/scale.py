@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 import warnings
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +36,7 @@ from .fit import registry_segments, segment_joints, skeleton_placements, fit_fra
 from .types import Capture
 
 __all__ = ["skeleton_for", "personalise", "personalise_cached", "personalisation_cache", "save_personalisation",
-           "load_personalisation", "SCALE_KINDS"]
+           "load_personalisation", "static_trial", "check_subject", "SCALE_KINDS"]
 
 #: segment kinds scaled together (left and right share one factor)
 SCALE_KINDS = ("pelvis", "lumbar", "thorax", "head", "upper_arm", "forearm", "hand", "thigh", "shank", "foot")
@@ -304,6 +305,31 @@ def personalise_cached(skeleton: Skeleton, static_path: str | os.PathLike, *, st
     return out, False
 
 
+#: the static trial ``skeleton_for`` personalised each skeleton on, by the skeleton's identity (weak: it goes with the
+#: skeleton). ``Skeleton`` has no field for it (skeletons/ knows no Capture), and without it a script's
+#: ``analyse_trial(capture, skeleton_for(subject, static=...))`` skipped the check that the static trial is this
+#: subject's, which ``posture process`` makes (a walkthrough: a wrong static trial gave 'poor', not 'failed').
+_STATIC_OF: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def static_trial(skeleton: Skeleton) -> Capture | None:
+    """The static trial ``skeleton_for`` personalised ``skeleton`` on, None for a skeleton it did not personalise
+    (built otherwise, rebuilt, loaded from personalisation.json). ``posture.process.analyse_trial`` checks it
+    against the capture by default (``posture.static_match``)."""
+    return _STATIC_OF.get(skeleton)
+
+
+def check_subject(subject: object, where: str) -> Subject:
+    """``subject`` when it is a ``Subject``, else a one-line TypeError saying what was given and what to pass (a
+    walkthrough: ``skeleton_for((1.68, 62.6, "female"))`` failed with "'tuple' object has no attribute 'sex'")."""
+    if isinstance(subject, Subject):
+        return subject
+    example = "posture.Subject(1.68, 62.6, 'female')"
+    if isinstance(subject, (tuple, list)) and 3 <= len(subject) <= 5:
+        example = f"posture.Subject{tuple(subject)!r}"[:80]
+    raise TypeError(f"{where} takes a Subject (stature_m, mass_kg, sex), not a {type(subject).__name__}: pass {example}.")
+
+
 def skeleton_for(subject: Subject, *, static: str | os.PathLike | None = None, up_axis: str | None = None,
                  cache_dir: str | os.PathLike | None = None, girdle: bool | None = None,
                  static_capture: Capture | None = None) -> Skeleton:
@@ -324,8 +350,15 @@ def skeleton_for(subject: Subject, *, static: str | os.PathLike | None = None, u
         scapula markers (``needs_girdle``; without a static trial, None is no girdle).
     static_capture : ``static`` already read by the caller (it is then not read again).
 
+    Returns
+    -------
+    Skeleton; personalised on ``static``, it remembers that trial (``static_trial``), and
+    ``posture.analyse_trial`` checks that the static trial is the capture's subject's, as ``posture
+    process`` does.
+
     Raises
     ------
+    TypeError : ``subject`` is not a ``Subject``.
     CaptureError : the static file is missing or unreadable.
     FitError : the static trial has too few of the skeleton's markers.
 
@@ -336,11 +369,17 @@ def skeleton_for(subject: Subject, *, static: str | os.PathLike | None = None, u
     >>> skeleton.model.nq
     42
     """
-    skeleton = build_skeleton(subject, girdle=bool(girdle))
+    skeleton = build_skeleton(check_subject(subject, "skeleton_for"), girdle=bool(girdle))
     if static is None:
         return skeleton
     path = Path(static)
     if not path.is_file():
         raise CaptureError(f"{path}: static file not found. Check the path given as static.")
-    return personalise_cached(skeleton, path, static_sha256=file_sha256(path), cache_dir=cache_dir, up_axis=up_axis,
-                              girdle=girdle, static_capture=static_capture)[0]
+    if static_capture is None:  # read here, not in personalise_cached: the skeleton keeps it for the gate
+        from .io import read_capture
+
+        static_capture = read_capture(path, up_axis=up_axis)
+    personalised = personalise_cached(skeleton, path, static_sha256=file_sha256(path), cache_dir=cache_dir,
+                                      up_axis=up_axis, girdle=girdle, static_capture=static_capture)[0]
+    _STATIC_OF[personalised] = static_capture
+    return personalised

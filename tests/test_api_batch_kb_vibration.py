@@ -281,3 +281,11 @@ def test_resonances_are_named_tuples_that_still_unpack():
     assert list(res) == ["head", "torso", "lower_torso", "leg_l", "leg_r"]
     assert all(isinstance(v, Resonance) for v in res.values())
     assert json.loads(json.dumps(res["head"])) == [res["head"].frequency_hz, res["head"].magnitude]  # JSON as before
+
+
+def test_the_manifest_row_type_is_exported_from_posture():
+    import posture
+    import posture.batch
+
+    assert posture.Trial is posture.batch.Trial
+    assert "Trial" in posture.__all__ or "Trial" in dir(posture)

@@ -232,3 +232,45 @@ def test_a_seated_lean_is_noted_past_half_the_seated_frames():
     assert _lean_note(np.r_[np.full(50, -30.0), np.full(50, 5.0)], seated) == []  # exactly half: not more than half
     assert _lean_note(trunk, np.r_[np.zeros(30, bool), np.ones(70, bool)]) == []  # 30 of 70 lean: under half
     assert _lean_note(np.full(10, np.nan), np.ones(10, bool)) == []
+
+
+@pytest.mark.slow
+def test_cli_process_prints_each_warning_once_and_the_readers_notes_as_notes(tmp_path, capsys):
+    """A walkthrough: the library now raises its analysis warnings; the command prints them from the summary, once,
+    and the reader's notes ('capture: y-up->z-up') as notes, not warnings."""
+    from posture.cli import main
+
+    trc, _ = slice_with_grf(tmp_path, 300, 340)
+    assert main(["process", str(trc), "--stature", "1.80", "--mass", "62.6", "--sex", "male",
+                 "--out", str(tmp_path / "o")]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == len(set(err)), err
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    notes = [w for w in summary["warnings"] if w.startswith("capture: ")]
+    assert notes and [l for l in err if l.startswith("note: capture: ")] == [f"note: {n}" for n in notes]
+    assert [l for l in err if l.startswith("warning: ")] == [f"warning: {w}" for w in summary["warnings"] if w not in notes]
+    assert any(l.startswith("warning: held near the neutral posture") for l in err)
+    assert not any("AnalysisWarning" in l or l.startswith("posture: warning: sts1_300: ") for l in err)
+
+
+def test_an_unnamed_subject_is_named_after_the_capture_but_not_in_a_batch(tmp_path, monkeypatch):
+    """process_trial names Subject's default "subject" after the capture's stem, as 'posture process' does (a
+    walkthrough: a knowledge base from a script's loop listed every subject as "subject"); a batch keeps its
+    manifest's names, and the personalisation cache the name given."""
+    import posture.process
+    from posture.batch import read_manifest
+    from posture.results import TrialResult
+
+    names = []
+
+    def analysed(capture, skeleton, **options):
+        names.append(skeleton.subject.name)
+        return TrialResult(summary={"trial": "t", "status": "ok"})
+
+    monkeypatch.setattr(posture.process, "_analyse_trial", analysed)
+    trc = write_trc(tmp_path / "walk_07.trc", read_capture(STS1).frames(0, 5))
+    process_trial(trc, Subject(1.68, 62.6, "female"), out_dir=tmp_path / "a")
+    process_trial(trc, Subject(1.68, 62.6, "female", name="S4"), out_dir=tmp_path / "b")
+    (tmp_path / "m.csv").write_text(f"capture,subject,stature_m,mass_kg,sex\n{trc},,1.68,62.6,female\n")  # no name
+    posture.process.process_manifest_trial(read_manifest(tmp_path / "m.csv")[0], tmp_path / "c")
+    assert names == ["walk_07", "S4", "subject"]

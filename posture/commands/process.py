@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 
 from ..moment_sense import l5s1_sense
@@ -79,11 +80,15 @@ def run(args: argparse.Namespace) -> int:
     load_ranges(args.comfort_source)  # a wrong source fails now, not after the fit
     warm_up()  # imports, the IK kernel, the imported objects out of the collector's passes
 
-    s = process_trial(args.capture, subject, static=args.static, grf=args.grf, out_dir=args.out,
-                      cutoff_hz=args.cutoff_hz, wheel=args.wheel, task=args.task, reference_seat=args.reference_seat,
-                      up_axis=args.up_axis, forward_axis=args.forward_axis, units=args.units, seated=args.seated, package=args.package, gate=args.gate,
-                      girdle=GIRDLE_CHOICES[args.girdle], inertia=args.inertia, hips_from=args.hips_from,
-                      comfort_source=args.comfort_source)
+    from posture.process import NOTE_PREFIX, AnalysisWarning
+
+    with warnings.catch_warnings():  # printed below from the summary, once, as 'warning:' lines
+        warnings.simplefilter("ignore", AnalysisWarning)
+        s = process_trial(args.capture, subject, static=args.static, grf=args.grf, out_dir=args.out,
+                          cutoff_hz=args.cutoff_hz, wheel=args.wheel, task=args.task, reference_seat=args.reference_seat,
+                          up_axis=args.up_axis, forward_axis=args.forward_axis, units=args.units, seated=args.seated, package=args.package, gate=args.gate,
+                          girdle=GIRDLE_CHOICES[args.girdle], inertia=args.inertia, hips_from=args.hips_from,
+                          comfort_source=args.comfort_source)
     med = s["angles_seated_median_deg"]
     shown = ", ".join(f"{k} {med[k]:.1f}" for k in ("trunk_inclination", "trunk_thigh_l", "knee_l", "knee_r")
                       if med.get(k) is not None)
@@ -116,8 +121,8 @@ def run(args: argparse.Namespace) -> int:
     if folder != Path(args.out):
         print(f"note: {args.out} holds a finished usable result, kept; this failed one is in {folder}.",
               file=sys.stderr)
-    for w in s["warnings"]:
-        print(f"warning: {w}", file=sys.stderr)
+    for w in s["warnings"]:  # the reader's notes say what it did: notes, not warnings
+        print(f"{'note' if w.startswith(NOTE_PREFIX) else 'warning'}: {w}", file=sys.stderr)
     n_failed = (s.get("quality") or {}).get("failed_reasons", len(s["status_reasons"]) if s["status"] == "failed" else 0)
     for i, reason in enumerate(s["status_reasons"]):  # each with its criterion's level: failed ones first
         print(f"{'failed' if i < n_failed else 'poor'}: {reason}", file=sys.stderr)
