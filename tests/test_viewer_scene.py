@@ -466,3 +466,24 @@ def test_the_l5s1_sense_has_one_home() -> None:
                or '"extensor" if' in (ROOT / p).read_text(encoding="utf-8")]
     assert defined == []
 
+
+
+def test_a_trial_folder_gone_since_the_viewer_started_is_said_so(session_of, make_trial, tmp_path: Path) -> None:
+    """A review: read_results now refuses a folder that does not exist, and the picker lists the folders found at
+    start; picking one deleted since (a rerun moving it, a user's clean-up) raised inside the browser's callback
+    and left the panel stale. It says so, draws nothing, and the other trials still draw."""
+    import shutil
+
+    out = tmp_path / "out"
+    make_trial(out / "T1", n_frames=4)
+    make_trial(out / "T2", n_frames=4, seed=1)
+    s = session_of(out)
+    labels = list(s.panels.trial.picker.options)
+    gone = next(label for label in labels if label.startswith("T2"))
+    shutil.rmtree(out / "T2")
+    s.panels.trial.picker.value = gone
+    status = s.panels.trial.status.content
+    assert status.startswith("**T2** — ") and "no such results folder" in status and "Nothing to draw" in status
+    assert s.trial is None and s.trial_scene.figure is None and s.showing == "folder T2"
+    s.panels.trial.picker.value = next(label for label in labels if label.startswith("T1"))
+    assert s.trial.name == "T1" and s.trial_scene.figure is not None

@@ -235,7 +235,14 @@ class Session:
             if entry.folder is None:
                 self._show_not_run(entry)
                 return
-            trial = read_results(entry.folder)
+            try:
+                trial = read_results(entry.folder)
+            except PostureError as exc:  # the folder went away after the viewer listed it (a rerun, a deletion)
+                self._show_nothing(f"folder {entry.folder.name}", f"**{plain(entry.folder.name)}** — {plain(str(exc))}\n\n"
+                                   "Nothing to draw: the folder is gone since the viewer started; restart "
+                                   "'posture view' to list the folders as they are now.",
+                                   f"{plain(entry.folder.name)}: no results folder, so no gap to show.")
+                return
             problems = trial.problems()
             body_note, held_line = "", ""
             if trial.q is not None:
@@ -280,8 +287,17 @@ class Session:
 
     def _show_not_run(self, entry: Any) -> None:
         """A batch row that failed before writing a results folder: its reason, and nothing to draw."""
+        reason = "; ".join(entry.reasons)
+        self._show_nothing(f"failed row {entry.name}",
+                           f"**{plain(entry.name)}** — quality **failed** before writing a results folder "
+                           f"(batch_summary.csv): {plain(reason)}\n\nNothing to draw. Correct what the reason "
+                           "names in the manifest and run the batch again ('--resume' keeps the trials done).",
+                           f"{plain(entry.name)}: no results folder, so no gap to show.")
+
+    def _show_nothing(self, showing: str, status: str, gap: str) -> None:
+        """A picker entry with nothing to draw: ``status`` in the trial's status line, ``gap`` in the Gap tab."""
         t = self.panels.trial
-        self.trial, self.trial_package, self.showing = None, None, f"failed row {entry.name}"
+        self.trial, self.trial_package, self.showing = None, None, showing
         with self.client.atomic():
             self.trial_scene.clear_figure()
             self.trial_scene.set_fixtures(None, {})
@@ -289,16 +305,13 @@ class Session:
             self.contacts.update({}, {})
             self.markers.update(np.zeros((0, 3)), np.zeros((0, 3)))
         self.panels.display.note.content = ""
-        reason = "; ".join(entry.reasons)
-        t.status.content = (f"**{plain(entry.name)}** — quality **failed** before writing a results folder "
-                            f"(batch_summary.csv): {plain(reason)}\n\nNothing to draw. Correct what the reason "
-                            "names in the manifest and run the batch again ('--resume' keeps the trials done).")
+        t.status.content = status
         self.playback = Playback(0, 1.0, self.show_frame)
         t.set_length(0)
         t.counter.content = "Frame –"
         t.table.content = ""
         t.show_plot(None)
-        self.panels.gap.content = f"{plain(entry.name)}: no results folder, so no gap to show."
+        self.panels.gap.content = gap
         if self.view not in TRIAL_VIEWS:
             self.show_view("Trial")
 

@@ -290,7 +290,7 @@ def diagnose(problem: Problem, *, n_boot: int = N_BOOT, seed: int = 0) -> Diagno
 
     # the bootstrap: residuals of the best held-out model resampled, every fold refitted by one
     # Gauss-Newton step from its fit (exact for linear models)
-    best = min(ranked, key=lambda k: float(np.mean(held[k] ** 2)))
+    best = min((m.name for m in models if m.name in ranked), key=lambda k: float(np.mean(held[k] ** 2)))  # models' order on a tie
     delta = _perturbations(problem, full[best], edf[best], n_boot, np.random.default_rng(seed))
     sse_folds = {m.name: np.zeros((len(folds), n_boot)) for m in models}
     pred_var = {m.name: np.empty(len(rows)) for m in models}
