@@ -162,31 +162,46 @@ def test_the_version_is_the_installed_metadata_and_import_stays_light():
 
 # -- #4 one BLAS thread -------------------------------------------------------------------------------------
 
-def test_analyse_trial_solves_with_one_blas_thread_and_gives_the_callers_limit_back(monkeypatch):
-    from threadpoolctl import threadpool_info, threadpool_limits
+#: run in a process of its own whose BLAS pool has 2 threads whatever the test runner's environment says
+#: (a runner with OPENBLAS_NUM_THREADS=1 would leave nothing to limit)
+_BLAS_SCRIPT = """
+import warnings
+from threadpoolctl import threadpool_info, threadpool_limits
+import posture.contacts
+from posture.io import read_capture
+from posture.process import analyse_trial
+from posture.scale import skeleton_for
+from skeletons import Subject
 
-    import posture.contacts
+def blas_threads():
+    return max((p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"), default=0)
 
-    def blas_threads() -> int:
-        return max((p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"), default=0)
-
-    seen = []
-    polish = posture.contacts._polish
-
-    def watched(*args, **kwargs):
-        seen.append(blas_threads())
-        return polish(*args, **kwargs)
-
-    monkeypatch.setattr(posture.contacts, "_polish", watched)
-    capture = _quiet_read(STS1).frames(0, 20)
+seen = []
+polish = posture.contacts._polish
+def watched(*args, **kwargs):
+    seen.append(blas_threads())
+    return polish(*args, **kwargs)
+posture.contacts._polish = watched
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    capture = read_capture({sts1!r}).frames(0, 20)
     with threadpool_limits(limits=2, user_api="blas"):
-        if blas_threads() != 2:
-            pytest.skip("this BLAS cannot run 2 threads here")
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", AnalysisWarning)
-            analyse_trial(capture, skeleton_for(SUBJECT4), seated="all")
-        assert blas_threads() == 2  # the caller's limit, back
-    assert seen and set(seen) == {1}
+        outer = blas_threads()
+        analyse_trial(capture, skeleton_for(Subject(1.68, 62.6, "female", name="Subject4")), seated="all")
+        after = blas_threads()
+print(outer, after, sorted(set(seen)), len(seen))
+"""
+
+
+def test_analyse_trial_solves_with_one_blas_thread_and_gives_the_callers_limit_back():
+    import os
+
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "2", "OMP_NUM_THREADS": "2", "MKL_NUM_THREADS": "2"}
+    out = subprocess.run([sys.executable, "-c", _BLAS_SCRIPT.format(sts1=str(STS1))], capture_output=True, text=True,
+                         check=True, env=env).stdout.split(maxsplit=3)
+    outer, after, seen, calls = int(out[0]), int(out[1]), out[2], int(out[3].split()[-1])
+    assert outer == 2 and after == 2  # the caller's limit, back
+    assert seen == "[1]" and calls > 0  # every contact solve ran on one BLAS thread
 
 
 # -- #6, #7 unfitted frames and the warnings a script sees ---------------------------------------------
