@@ -13,7 +13,6 @@ are 2-3 times slower with more (the batch's workers run so too).
 """
 from __future__ import annotations
 
-import contextvars
 import dataclasses
 import functools
 import os
@@ -475,10 +474,6 @@ def _analyse_trial(capture: Capture, skeleton: Skeleton, *, grf, seated, referen
 
 #: ``Subject``'s default name: ``process_trial`` names such a subject after the capture, as ``posture process`` does
 _UNNAMED = next(f.default for f in dataclasses.fields(Subject) if f.name == "name")
-#: set while the batch's trial function runs ``process_trial`` (``process_manifest_trial``): a manifest's row keeps its
-#: subject's name ("subject" for a row without one) and raises no ``AnalysisWarning`` (the batch prints none; its
-#: table and each summary keep them). A context variable, so each thread and task of a batch has its own.
-_MANIFEST_ROW: contextvars.ContextVar[bool] = contextvars.ContextVar("posture_manifest_row", default=False)
 
 
 @_one_thread  # the personalisation's small solves too
@@ -492,7 +487,8 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
                   gate: str | os.PathLike | GateCriteria | None = None,
                   girdle: bool | None = None, inertia: str | os.PathLike | None = None,
                   hips_from: Sequence[str | os.PathLike] = (), name: str | None = None,
-                  forward_axis: str | None = None) -> dict[str, Any]:
+                  forward_axis: str | None = None, name_after_capture: bool = True,
+                  warn: bool = True) -> dict[str, Any]:
     """Process one capture and write its results folder: read, skeleton, analyse, write.
 
     Every input is checked before anything is written, and the new folder is written beside the
@@ -534,6 +530,10 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
         needs ``static`` (without it the skeleton does not know the trials' thigh markers); default
         the static trial's hips.
     grf, cutoff_hz, wheel, comfort_source, seated, reference_seat, task, package, name : as ``analyse_trial``.
+    name_after_capture : a subject with ``Subject``'s default name is named after the capture (False: kept, as a
+        batch's manifest rows keep theirs).
+    warn : raise the summary's analysis warnings as ``AnalysisWarning`` (False: the summary keeps them; a batch
+        prints none).
 
     Returns
     -------
@@ -602,8 +602,7 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
     static_capture = None if static is None else read_capture(static, up_axis=up_axis)
     skeleton = skeleton_for(subject, static=static, up_axis=up_axis, cache_dir=subjects_dir, girdle=girdle,
                             static_capture=static_capture)
-    in_batch = _MANIFEST_ROW.get()
-    if not in_batch and subject.name == _UNNAMED:  # after the cache's lookup, which keeps the name given
+    if name_after_capture and subject.name == _UNNAMED:  # after the cache's lookup, which keeps the name given
         skeleton = dataclasses.replace(skeleton, subject=dataclasses.replace(subject, name=capture_path.stem))
     hips_block = None
     if hips_from:
@@ -626,7 +625,7 @@ def process_trial(capture_path: str | os.PathLike, subject: Subject, *, static: 
     result = result.with_summary(static=static_block, girdle=skeleton.has_girdle, inertia=inertia_block, hips=hips_block,
                                  runtime_s=round(time.perf_counter() - t0, 3))
     summary = write_results(result, out_dir)
-    if not in_batch:  # the batch keeps the summaries' warnings in its table and prints none
+    if warn:
         _warn(summary, stacklevel=3)  # past process_trial and its thread limit (_one_thread)
     return summary
 
@@ -659,9 +658,8 @@ def process_manifest_trial(trial, trial_dir: str | os.PathLike, **options: Any) 
                "up_axis": trial.up_axis or None, "forward_axis": trial.forward_axis or None, "units": trial.units or None,
                "seated": trial.seated or "auto",
                "girdle": GIRDLE_CHOICES[trial.girdle], **options}
-    row = _MANIFEST_ROW.set(True)  # the manifest's names, no AnalysisWarning
-    try:
-        return process_trial(trial.capture, trial.subject, static=trial.static, grf=trial.grf, inertia=trial.inertia,
-                             hips_from=trial.hips_from, out_dir=trial_dir, name=trial.name, **options)
-    finally:
-        _MANIFEST_ROW.reset(row)
+    # a manifest's row keeps its subject's name ("subject" for a row without one); the batch keeps the summaries'
+    # warnings in its table and prints none
+    return process_trial(trial.capture, trial.subject, static=trial.static, grf=trial.grf, inertia=trial.inertia,
+                         hips_from=trial.hips_from, out_dir=trial_dir, name=trial.name, name_after_capture=False,
+                         warn=False, **options)
